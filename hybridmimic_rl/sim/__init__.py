@@ -1,0 +1,1 @@
+"""hybridmimic_rl.sim"""
