@@ -1,1 +1,36 @@
-"""hybridmimic_rl.control"""
+"""hybridmimic_rl.control: the HybridMimic centroidal controller (paper Sec. III-A, eqs. 4-12).
+
+Three implementations with identical maths (see ``centroidal_torch`` for the numerics):
+``centroidal_torch`` (batched torch, float32/float64), ``CentroidalWarp`` (fused Warp kernel,
+graph-capturable, in ``centroidal_warp``; imported lazily since it loads Warp) and
+``centroidal_np`` (single robot, numpy, for deployment / MuJoCo evaluation).
+"""
+
+from .centroidal_np import centroidal_np, controller_inputs_mjc
+from .centroidal_torch import ControllerOut, centroidal_torch, constraint_G, srb_A
+from .params import CentroidalParams, FCSContactMap, contact_state_from_labels, pd_torque
+from .validate import INPUT_SHAPES, check_inputs, check_shapes
+
+__all__ = [
+    "INPUT_SHAPES",
+    "CentroidalParams",
+    "ControllerOut",
+    "FCSContactMap",
+    "centroidal_np",
+    "centroidal_torch",
+    "check_inputs",
+    "check_shapes",
+    "constraint_G",
+    "contact_state_from_labels",
+    "controller_inputs_mjc",
+    "pd_torque",
+    "srb_A",
+]
+
+
+def __getattr__(name: str):
+    if name == "CentroidalWarp":
+        from .centroidal_warp import CentroidalWarp
+
+        return CentroidalWarp
+    raise AttributeError(f"module 'hybridmimic_rl.control' has no attribute {name!r}")

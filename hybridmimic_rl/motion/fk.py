@@ -1,0 +1,167 @@
+"""Forward kinematics of the T1 over a whole trajectory (MuJoCo C, exact) and quaternion helpers.
+
+FK runs ``mujoco.mj_kinematics`` frame by frame on one ``MjData``; for a few hundred frames this
+is a few milliseconds (measured in ``tests/test_motion_format.py``), exact by construction, and
+needs no second kinematic model.  Quaternions are ``wxyz`` (MuJoCo's convention) throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from robots.t1.constants import BODY_NAMES, FOOT_GEOMS, FOOT_SITES, JOINT_NAMES, T1_XML
+
+
+@lru_cache(maxsize=4)
+def load_model(model_path: str | Path = T1_XML) -> mujoco.MjModel:
+    """The robot model (cached per path); checks it matches ``robots.t1.constants``."""
+    model = mujoco.MjModel.from_xml_path(str(model_path))
+    bodies = tuple(model.body(i).name for i in range(1, model.nbody))
+    if bodies != BODY_NAMES:
+        raise ValueError(f"{model_path}: body order {bodies} differs from constants.BODY_NAMES")
+    hinges = tuple(model.joint(i).name for i in range(1, model.njnt))
+    if hinges != JOINT_NAMES:
+        raise ValueError(f"{model_path}: hinge order {hinges} differs from constants.JOINT_NAMES")
+    return model
+
+
+def joint_ranges(model: mujoco.MjModel | None = None) -> np.ndarray:
+    """``(n, 2)`` hinge position limits [lower, upper] (rad), ``JOINT_NAMES`` order."""
+    model = load_model() if model is None else model
+    return np.array(model.jnt_range[1:], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class FKResult:
+    """Per-frame kinematics. ``body_*``: ``(T, nb, .)`` world frame, world body excluded."""
+
+    body_pos_w: np.ndarray  # (T, nb, 3)
+    body_quat_w: np.ndarray  # (T, nb, 4) wxyz
+    sole_pos_w: np.ndarray  # (T, 2, 3) left/right sole-site positions
+    foot_min_z: np.ndarray  # (T, 2) lowest point of each foot box (world z)
+
+
+def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) -> np.ndarray:
+    """Lowest world-z over the 8 corners of an oriented box: ``c_z - sum_i |R[2, i]| h_i``.
+
+    ``center (..., 3)``, ``xmat (..., 3, 3)`` (box frame -> world), ``half_size (3,)``.
+    """
+    return center[..., 2] - np.abs(xmat[..., 2, :]) @ half_size
+
+
+def forward_kinematics(
+    root_pos: np.ndarray,
+    root_quat_wxyz: np.ndarray,
+    joint_pos: np.ndarray,
+    model: mujoco.MjModel | None = None,
+) -> FKResult:
+    """Body poses for every frame. ``joint_pos (T, n)`` must be in ``JOINT_NAMES`` order."""
+    model = load_model() if model is None else model
+    T = joint_pos.shape[0]
+    if root_pos.shape != (T, 3) or root_quat_wxyz.shape != (T, 4) or joint_pos.shape[1] != model.nq - 7:
+        raise ValueError(
+            f"forward_kinematics: shapes root_pos {root_pos.shape}, root_quat {root_quat_wxyz.shape}, "
+            f"joint_pos {joint_pos.shape}; expected (T,3), (T,4), (T,{model.nq - 7})"
+        )
+    data = mujoco.MjData(model)
+    nb = model.nbody - 1
+    geom_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in FOOT_GEOMS]
+    site_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in FOOT_SITES]
+    for gid in geom_ids:
+        if model.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
+            raise ValueError(f"foot geom {model.geom(gid).name} is not a box; contact height needs a box")
+    half = [np.array(model.geom_size[g], dtype=np.float64) for g in geom_ids]
+    pos = np.empty((T, nb, 3))
+    quat = np.empty((T, nb, 4))
+    sole = np.empty((T, 2, 3))
+    foot_z = np.empty((T, 2))
+    qpos = np.concatenate([root_pos, root_quat_wxyz, joint_pos], axis=1).astype(np.float64)
+    for t in range(T):
+        data.qpos[:] = qpos[t]
+        mujoco.mj_kinematics(model, data)
+        pos[t] = data.xpos[1:]
+        quat[t] = data.xquat[1:]
+        for k in range(2):
+            sole[t, k] = data.site_xpos[site_ids[k]]
+            xmat = data.geom_xmat[geom_ids[k]].reshape(3, 3)
+            foot_z[t, k] = box_lowest_z(data.geom_xpos[geom_ids[k]], xmat, half[k])
+    return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z)
+
+
+# ---------------------------------------------------------------- quaternion helpers (wxyz)
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of ``(..., 4)`` wxyz quaternions."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle, ``(..., 3)``) of unit quaternions, shortest arc."""
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    # angle / s -> 2 / w as s -> 0 (series of 2 atan2(s, w) / s)
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0 / np.maximum(q[..., 0], 1e-300))
+    return v * scale[..., None]
+
+
+def quat_exp(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternion of a rotation vector ``(..., 3)``."""
+    angle = np.linalg.norm(rotvec, axis=-1)
+    half = 0.5 * angle
+    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle**2 / 48.0)
+    return np.concatenate([np.cos(half)[..., None], rotvec * k[..., None]], axis=-1)
+
+
+def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle (rad) between unit quaternions ``a`` and ``b``."""
+    d = np.abs(np.sum(a * b, axis=-1))
+    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+
+
+def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
+
+
+def finite_diff(x: np.ndarray, dt: float) -> np.ndarray:
+    """Time derivative along axis 0: central differences inside, one-sided at the two ends."""
+    if x.shape[0] < 2:
+        raise ValueError(f"finite differences need at least 2 frames, got {x.shape[0]}")
+    return np.gradient(x, dt, axis=0)
+
+
+def angular_velocity_w(quat_wxyz: np.ndarray, dt: float) -> np.ndarray:
+    """World-frame angular velocity from a quaternion sequence ``(T, ..., 4)``.
+
+    ``q_{t+1} = dq ⊗ q_{t-1}`` with ``dq`` a world-frame rotation: ``omega_t = log(dq) / (2 dt)``
+    (central), one-sided ``log(q_1 ⊗ q_0^*) / dt`` and ``log(q_T ⊗ q_{T-1}^*) / dt`` at the ends —
+    the rotational counterpart of :func:`finite_diff`.
+    """
+    T = quat_wxyz.shape[0]
+    if T < 2:
+        raise ValueError(f"finite differences need at least 2 frames, got {T}")
+    w = np.empty(quat_wxyz.shape[:-1] + (3,))
+    w[0] = quat_log(quat_mul(quat_wxyz[1], quat_conj(quat_wxyz[0]))) / dt
+    w[-1] = quat_log(quat_mul(quat_wxyz[-1], quat_conj(quat_wxyz[-2]))) / dt
+    if T > 2:
+        w[1:-1] = quat_log(quat_mul(quat_wxyz[2:], quat_conj(quat_wxyz[:-2]))) / (2.0 * dt)
+    return w
