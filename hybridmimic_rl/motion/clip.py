@@ -280,8 +280,14 @@ def check_joint_limits(clip: MotionClip, tol: float = 1e-6) -> dict[str, tuple[f
 
 
 # ------------------------------------------------------------------------------------ npz I/O
-def save_clip(clip: MotionClip, path: str | Path) -> Path:
-    """Validate and write ``clip`` to ``path`` atomically (temp file in the same folder + rename)."""
+def save_clip(clip: MotionClip, path: str | Path, precision: str = "float64") -> Path:
+    """Validate and write ``clip`` to ``path`` atomically (temp file in the same folder + rename).
+
+    ``precision="float32"`` stores the arrays as float32 (half the size, mjlab's dtype; the
+    built-in library uses it); ``load_clip`` always returns float64.
+    """
+    if precision not in ("float32", "float64"):
+        raise ValueError(f"save_clip: precision must be 'float32' or 'float64', got {precision!r}")
     path = Path(path)
     validate_clip(clip, str(path))
     arrays: dict[str, np.ndarray] = {
@@ -291,7 +297,7 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
         "meta": np.array(json.dumps(clip.meta)),
     }
     for name in _ARRAY_FIELDS:
-        arrays[name] = np.ascontiguousarray(getattr(clip, name), dtype=np.float64)
+        arrays[name] = np.ascontiguousarray(getattr(clip, name), dtype=precision)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -337,7 +343,7 @@ def load_clip(path: str | Path, check_limits: bool = True) -> MotionClip:
         raise MotionFormatError(f"{path}: field 'meta' must be a JSON object, got {type(meta).__name__}")
     jn = tuple(str(s) for s in np.asarray(z["joint_names"]).reshape(-1))
     bn = [str(s) for s in np.asarray(z["body_names"]).reshape(-1)]
-    arrays = {k: np.asarray(z[k]) for k in _ARRAY_FIELDS}
+    arrays = {k: np.asarray(z[k], dtype=np.float64) for k in _ARRAY_FIELDS}
     for k in ("joint_pos", "joint_vel"):
         arrays[k] = reorder_joints(arrays[k], jn, JOINT_NAMES, f"{path}: field '{k}'")
     unknown = [b for b in bn if b not in BODY_NAMES]

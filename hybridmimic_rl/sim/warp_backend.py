@@ -243,6 +243,10 @@ class WarpBackend:
             overflow = self.d.overflow.numpy()
             nacon = int(self.d.nacon.numpy()[0])
             nefc = self.d.nefc.numpy()
+        # ITERATIONS / LS_ITERATIONS only say the solver hit its iteration cap (a converged-enough
+        # solution, as MuJoCo C accepts too); every other flag is a real buffer overflow.
+        solver_cap = int(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
+        overflow = overflow & ~solver_cap
         bad_w = np.flatnonzero(overflow)
         if len(bad_w) or nacon > self.d.naconmax or np.any(nefc > self.d.njmax):
             flags = sorted({mjw.OverflowType(int(f)).name or str(int(f)) for f in overflow[bad_w]})

@@ -1,0 +1,128 @@
+"""Action layout and processing per variant (paper Sec. III, "the policy generates q_cmd, u_ref, w,
+xdot_cmd").
+
+Layouts (the raw action ``a`` is clipped to ``+-ActionsCfg.clip`` first):
+
+=================  =====================================================  ==========
+variant            action                                                 size
+=================  =====================================================  ==========
+beyondmimic        ``q_cmd``                                              23
+hybrid             ``q_cmd | u_ref | w | xdot_cmd``                       23+23+2+6
+hybrid_fcs(_rtc)   ``q_cmd | u_ref | xdot_cmd`` (w from the reference)    23+23+6
+=================  =====================================================  ==========
+
+Scales (``ActionsCfg``; ours, the paper gives none):
+
+* ``q_cmd = q0 + s_q a`` with BeyondMimic's ``s_q = 0.25 tau_limit / K_P,BM`` for every variant,
+* ``u_ref = s_u tau_limit a`` (``s_u = 0.2``: a unit action asks for 20 % of the torque limit),
+* ``w = s_w a + w0`` (``s_w = 1, w0 = 0``: ``sigmoid(w) = 0.5`` at a zero action),
+* ``xdot_cmd`` = ``[0.5 a_lin m/s; 0.5 a_ang rad/s]`` in the base *heading* frame (yaw only), rotated
+  to the world once per policy step (with the heading at the start of the step) before eq. 10:
+  heading-invariant actions, as in the public port.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from robots.t1 import constants as C
+
+from .config import MimicEnvCfg
+from .math_utils import quat_apply, yaw_quat
+
+n = C.NUM_JOINTS
+
+
+def action_terms(variant: str) -> tuple[tuple[str, int], ...]:
+    if variant == "beyondmimic":
+        return (("q_cmd", n),)
+    if variant == "hybrid":
+        return (("q_cmd", n), ("u_ref", n), ("w", 2), ("xdot_cmd", 6))
+    if variant in ("hybrid_fcs", "hybrid_fcs_rtc"):
+        return (("q_cmd", n), ("u_ref", n), ("xdot_cmd", 6))
+    raise ValueError(f"unknown variant {variant!r}")
+
+
+def action_slices(variant: str) -> dict[str, slice]:
+    out, i = {}, 0
+    for name, d in action_terms(variant):
+        out[name] = slice(i, i + d)
+        i += d
+    return out
+
+
+def action_dim(variant: str) -> int:
+    return sum(d for _, d in action_terms(variant))
+
+
+@dataclass
+class ActionScales:
+    """Per-entry scale and offset of every action term (tensors on the env device)."""
+
+    q_scale: torch.Tensor  # (n,)
+    q_offset: torch.Tensor  # (n,) default pose
+    u_scale: torch.Tensor  # (n,) s_u tau_limit
+    w_scale: float
+    w_offset: float
+    xdot_scale: torch.Tensor  # (6,)
+
+    @classmethod
+    def from_cfg(cls, cfg: MimicEnvCfg, device: torch.device) -> ActionScales:
+        a = cfg.actions
+        f = dict(dtype=torch.float32, device=device)
+        return cls(
+            q_scale=torch.tensor(a.joint_pos_scale, **f),
+            q_offset=torch.tensor(C.DEFAULT_JOINT_POS, **f),
+            u_scale=a.u_ref_scale * torch.tensor(C.TORQUE_LIMIT, **f),
+            w_scale=a.w_scale,
+            w_offset=a.w_offset,
+            xdot_scale=torch.tensor([a.xdot_lin_scale] * 3 + [a.xdot_ang_scale] * 3, **f),
+        )
+
+
+def check_actions(actions: torch.Tensor, num_envs: int, num_actions: int) -> None:
+    """Clear errors for a wrong shape or non-finite entries (never let NaN reach the simulator)."""
+    if not isinstance(actions, torch.Tensor):
+        raise TypeError(f"MimicEnv.step: actions must be a torch.Tensor, got {type(actions).__name__}")
+    if tuple(actions.shape) != (num_envs, num_actions):
+        raise ValueError(
+            f"MimicEnv.step: actions must have shape ({num_envs}, {num_actions}), got {tuple(actions.shape)}"
+        )
+    if not bool(torch.isfinite(actions).all()):
+        bad = torch.nonzero(~torch.isfinite(actions).all(-1)).flatten().tolist()
+        raise ValueError(f"MimicEnv.step: actions contain NaN/inf in env(s) {bad[:10]}")
+
+
+def heading_to_world(xdot_heading: torch.Tensor, base_quat: torch.Tensor) -> torch.Tensor:
+    """Rotate ``[v; omega]`` given in the base heading frame into the world frame."""
+    q = yaw_quat(base_quat)
+    return torch.cat([quat_apply(q, xdot_heading[:, :3]), quat_apply(q, xdot_heading[:, 3:])], dim=-1)
+
+
+def process_actions(
+    a: torch.Tensor,
+    variant: str,
+    s: ActionScales,
+    base_quat: torch.Tensor,
+    ref_contact: torch.Tensor | None,
+    fcs_values: tuple[float, float],
+) -> dict[str, torch.Tensor]:
+    """Raw action -> ``q_cmd``, and for hybrid variants ``u_ref``, ``w``, ``xdot_cmd`` (world)."""
+    sl = action_slices(variant)
+    out = {"q_cmd": s.q_offset + s.q_scale * a[:, sl["q_cmd"]]}
+    if variant == "beyondmimic":
+        return out
+    out["u_ref"] = s.u_scale * a[:, sl["u_ref"]]
+    if "w" in sl:
+        out["w"] = s.w_scale * a[:, sl["w"]] + s.w_offset
+    else:
+        if ref_contact is None:
+            raise ValueError("FCS variants need the reference contact labels")
+        w_c, w_s = fcs_values
+        out["w"] = torch.where(
+            ref_contact > 0.5, torch.full_like(ref_contact, w_c), torch.full_like(ref_contact, w_s)
+        )
+    out["xdot_cmd"] = heading_to_world(s.xdot_scale * a[:, sl["xdot_cmd"]], base_quat)
+    return out

@@ -1,0 +1,177 @@
+"""The motion command: reference state at a clip phase, re-anchored bodies, adaptive start sampling.
+
+* :class:`MotionTensors` holds a :class:`~hybridmimic_rl.motion.MotionClip` as torch tensors and
+  returns the reference state at arbitrary times (linear interpolation between frames,
+  normalised-lerp for quaternions), so clips of any frame rate play at the 50 Hz policy rate.
+* :func:`relative_reference_bodies` is BeyondMimic's re-anchoring of the reference bodies.
+* :class:`AdaptiveSampler` is BeyondMimic's failure-weighted start-phase sampling: the clip is cut
+  into bins (1 s each); each failed episode adds to the bin where it failed; a start bin is drawn
+  with probability ``(smoothed failure rate + uniform_ratio / n_bins)`` (normalised), the smoothing
+  kernel ``lambda^k`` looking *forward* so a failure at bin ``b`` raises the bins just before it;
+  failure counts are an exponential moving average with rate ``alpha``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from robots.t1 import constants as C
+
+from .config import CommandCfg
+from .math_utils import normalize, quat_apply, quat_conj, quat_mul, yaw_quat
+
+
+@dataclass
+class RefState:
+    """Reference state of every env at its current phase (world frame, wxyz)."""
+
+    joint_pos: torch.Tensor  # (N, n)
+    joint_vel: torch.Tensor  # (N, n)
+    body_pos_w: torch.Tensor  # (N, nb, 3)
+    body_quat_w: torch.Tensor  # (N, nb, 4)
+    body_lin_vel_w: torch.Tensor  # (N, nb, 3)
+    body_ang_vel_w: torch.Tensor  # (N, nb, 3)
+    contact: torch.Tensor  # (N, 2)
+
+
+class MotionTensors:
+    """A clip on the env's device; ``sample(t)`` gives the reference state at times ``t (N,)`` s."""
+
+    def __init__(self, clip, device: torch.device) -> None:
+        names = tuple(clip.joint_names)
+        if names != C.JOINT_NAMES:
+            missing = sorted(set(C.JOINT_NAMES) - set(names))
+            extra = sorted(set(names) - set(C.JOINT_NAMES))
+            raise ValueError(
+                f"motion clip joints do not match the robot (constants.JOINT_NAMES order): "
+                f"missing {missing}, unknown {extra}, got order {list(names)}"
+            )
+        bodies = tuple(clip.body_names)
+        if bodies != C.BODY_NAMES:
+            raise ValueError(f"motion clip bodies {list(bodies)} differ from constants.BODY_NAMES")
+        T = int(np.asarray(clip.joint_pos).shape[0])
+        if T < 2:
+            raise ValueError(f"motion clip needs at least 2 frames, got {T}")
+
+        def t(x) -> torch.Tensor:
+            return torch.as_tensor(np.asarray(x, dtype=np.float32), device=device)
+
+        self.fps = float(clip.fps)
+        self.num_frames = T
+        self.duration = (T - 1) / self.fps
+        self.joint_pos = t(clip.joint_pos)
+        self.joint_vel = t(clip.joint_vel)
+        self.body_pos_w = t(clip.body_pos_w)
+        self.body_quat_w = t(clip.body_quat_w)
+        self.body_lin_vel_w = t(clip.body_lin_vel_w)
+        self.body_ang_vel_w = t(clip.body_ang_vel_w)
+        self.contact = t(clip.contact)
+        for name in (
+            "joint_pos",
+            "joint_vel",
+            "body_pos_w",
+            "body_quat_w",
+            "body_lin_vel_w",
+            "body_ang_vel_w",
+        ):
+            if not bool(torch.isfinite(getattr(self, name)).all()):
+                raise ValueError(f"motion clip field {name} contains non-finite values")
+
+    def sample(self, time_s: torch.Tensor) -> RefState:
+        f = (time_s.clamp(0.0, self.duration) * self.fps).clamp(0.0, self.num_frames - 1)
+        i0 = f.floor().long().clamp(max=self.num_frames - 2)
+        a = (f - i0.float()).clamp(0.0, 1.0)
+        i1 = i0 + 1
+
+        def lerp(x: torch.Tensor) -> torch.Tensor:
+            w = a.view(-1, *([1] * (x.dim() - 1)))
+            return x[i0] * (1.0 - w) + x[i1] * w
+
+        q0, q1 = self.body_quat_w[i0], self.body_quat_w[i1]
+        sign = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -1.0, 1.0)
+        w = a.view(-1, 1, 1)
+        quat = normalize(q0 * (1.0 - w) + sign * q1 * w)
+        contact = torch.where(a[:, None] < 0.5, self.contact[i0], self.contact[i1])
+        return RefState(
+            joint_pos=lerp(self.joint_pos),
+            joint_vel=lerp(self.joint_vel),
+            body_pos_w=lerp(self.body_pos_w),
+            body_quat_w=quat,
+            body_lin_vel_w=lerp(self.body_lin_vel_w),
+            body_ang_vel_w=lerp(self.body_ang_vel_w),
+            contact=contact,
+        )
+
+
+def relative_reference_bodies(
+    ref_pos: torch.Tensor, ref_quat: torch.Tensor, anchor_pos: torch.Tensor, anchor_quat: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """BeyondMimic's re-anchored reference bodies.
+
+    The reference is moved so that its anchor (body 0) sits on the robot's anchor in x-y (keeping
+    the reference height) and turned by the heading difference ``yaw(q_robot q_ref^-1)``.
+    ``ref_pos (N, nb, 3)``, ``ref_quat (N, nb, 4)``, ``anchor_pos (N, 3)``, ``anchor_quat (N, 4)``.
+    """
+    nb = ref_pos.shape[1]
+    delta_pos = anchor_pos.clone()
+    delta_pos[:, 2] = ref_pos[:, 0, 2]
+    delta_q = yaw_quat(quat_mul(anchor_quat, quat_conj(ref_quat[:, 0])))
+    dq = delta_q[:, None].expand(-1, nb, -1)
+    pos = delta_pos[:, None] + quat_apply(dq, ref_pos - ref_pos[:, :1])
+    quat = quat_mul(dq, ref_quat)
+    return pos, quat
+
+
+class AdaptiveSampler:
+    """BeyondMimic's adaptive start-phase sampling over bins of the clip (see module docstring)."""
+
+    def __init__(
+        self, duration: float, cfg: CommandCfg, device: torch.device, generator: torch.Generator
+    ) -> None:
+        self.cfg = cfg
+        self.duration = duration
+        self.num_bins = max(1, int(np.ceil(duration / cfg.bin_s)))
+        self.device = device
+        self.gen = generator
+        self.failed_count = torch.zeros(self.num_bins, device=device)
+        k = torch.tensor([cfg.adaptive_lambda**i for i in range(cfg.adaptive_kernel_size)], device=device)
+        self.kernel = (k / k.sum()).view(1, 1, -1)
+
+    def bin_of(self, time_s: torch.Tensor) -> torch.Tensor:
+        b = (time_s / max(self.duration, 1e-9) * self.num_bins).long()
+        return b.clamp(0, self.num_bins - 1)
+
+    def update(self, failed_time_s: torch.Tensor) -> None:
+        """EMA update with the phases at which episodes failed (``(k,)`` seconds)."""
+        current = torch.zeros(self.num_bins, device=self.device)
+        if failed_time_s.numel():
+            current.index_add_(0, self.bin_of(failed_time_s), torch.ones_like(failed_time_s))
+        a = self.cfg.adaptive_alpha
+        self.failed_count = a * current + (1.0 - a) * self.failed_count
+
+    def probabilities(self) -> torch.Tensor:
+        p = self.failed_count + self.cfg.adaptive_uniform_ratio / self.num_bins
+        padded = torch.nn.functional.pad(
+            p.view(1, 1, -1), (0, self.cfg.adaptive_kernel_size - 1), mode="replicate"
+        )
+        p = torch.nn.functional.conv1d(padded, self.kernel).view(-1)
+        return p / p.sum()
+
+    def sample(self, k: int) -> torch.Tensor:
+        """``k`` start times (s): a bin from :meth:`probabilities`, uniform inside it."""
+        if not self.cfg.adaptive:
+            return torch.rand(k, device=self.device, generator=self.gen) * self.duration
+        bins = torch.multinomial(self.probabilities(), k, replacement=True, generator=self.gen)
+        u = torch.rand(k, device=self.device, generator=self.gen)
+        return ((bins.float() + u) / self.num_bins * self.duration).clamp(0.0, self.duration)
+
+    def entropy(self) -> torch.Tensor:
+        """Normalised entropy of the sampling distribution (1 = uniform), for logging."""
+        p = self.probabilities()
+        h = -(p * torch.log(p.clamp_min(1e-12))).sum()
+        return (
+            h / max(np.log(self.num_bins), 1e-12) if self.num_bins > 1 else torch.ones((), device=self.device)
+        )

@@ -1,0 +1,250 @@
+"""Configuration of :class:`~hybridmimic_rl.envs.mimic_env.MimicEnv` (plain dataclasses).
+
+Numbers come from the paper (Tables I-IV) unless marked "BeyondMimic" (Liao et al. 2025, the
+public ``whole_body_tracking`` task config) or "ours" (a choice the paper does not make; the
+reason is given next to it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from robots.t1 import constants as C
+
+VARIANTS: tuple[str, ...] = ("beyondmimic", "hybrid", "hybrid_fcs", "hybrid_fcs_rtc")
+HYBRID_VARIANTS: tuple[str, ...] = VARIANTS[1:]
+
+# Tracked bodies of the BeyondMimic tracking rewards: trunk, waist, hips, shanks, feet,
+# shoulders, elbows, hands (T1 names of BeyondMimic's G1 body list).
+TRACKED_BODIES: tuple[str, ...] = (
+    "Trunk",
+    "Waist",
+    "Hip_Roll_Left",
+    "Shank_Left",
+    "left_foot_link",
+    "Hip_Roll_Right",
+    "Shank_Right",
+    "right_foot_link",
+    "AL1",
+    "AL3",
+    "left_hand_link",
+    "AR1",
+    "AR3",
+    "right_hand_link",
+)
+
+
+@dataclass
+class RewardTerm:
+    """``weight * f(env)``; ``sigma`` is the sensitivity of exponential terms ``exp(-eps / sigma^2)``."""
+
+    weight: float
+    sigma: float = 1.0
+
+
+@dataclass
+class RewardsCfg:
+    """Table II. Tracking terms follow BeyondMimic (``exp(-eps / sigma^2)``: the paper's caption
+    drops the minus sign). ``scale_by_dt``: every term is multiplied by the policy dt (0.02 s), as
+    Isaac Lab's reward manager does, so the paper's weights keep BeyondMimic's meaning."""
+
+    anchor_pos: RewardTerm = field(default_factory=lambda: RewardTerm(0.7, 0.3))
+    anchor_ori: RewardTerm = field(default_factory=lambda: RewardTerm(0.7, 0.4))
+    body_pos: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.2))
+    body_ori: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.3))
+    body_lin_vel: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.5))
+    body_ang_vel: RewardTerm = field(default_factory=lambda: RewardTerm(1.25, 2.09))
+    action_rate: RewardTerm = field(default_factory=lambda: RewardTerm(-0.08))
+    undesired_contacts: RewardTerm = field(default_factory=lambda: RewardTerm(-0.5))
+    # HybridMimic terms (only for the hybrid variants); contact_state / torque_limit are
+    # penalties written as -sum(...) in the paper, hence positive weights.
+    grf: RewardTerm = field(default_factory=lambda: RewardTerm(0.15, 100.0))
+    contact_state: RewardTerm = field(default_factory=lambda: RewardTerm(0.5))
+    torque_limit: RewardTerm = field(default_factory=lambda: RewardTerm(0.1))
+    centroidal_acc_lin: RewardTerm = field(default_factory=lambda: RewardTerm(0.1, 6.0))
+    centroidal_acc_ang: RewardTerm = field(default_factory=lambda: RewardTerm(0.1, 12.0))
+    tracked_bodies: tuple[str, ...] = TRACKED_BODIES
+    undesired_contact_bodies: tuple[str, ...] = C.UNDESIRED_CONTACT_BODIES
+    undesired_contact_threshold: float = 1.0  # N (BeyondMimic)
+    contact_force_threshold: float = 20.0  # N: foot "in contact" for w_sim (paper Sec. III-B)
+    contact_logit: float = 5.0  # w_sim = +c / -c (ours: sigmoid(+-5) = 0.993 / 0.007)
+    torque_soft_ratio: float = 0.9  # alpha of the torque-limit reward
+    scale_by_dt: bool = True
+
+
+BEYONDMIMIC_TERMS: tuple[str, ...] = (
+    "anchor_pos",
+    "anchor_ori",
+    "body_pos",
+    "body_ori",
+    "body_lin_vel",
+    "body_ang_vel",
+    "action_rate",
+    "undesired_contacts",
+)
+HYBRID_TERMS: tuple[str, ...] = (
+    "grf",
+    "contact_state",
+    "torque_limit",
+    "centroidal_acc_lin",
+    "centroidal_acc_ang",
+)
+
+
+@dataclass
+class ObservationsCfg:
+    """Table I (actor: baseline, critic: privileged) and Table III's observation noise."""
+
+    history: int = 4
+    noise: bool = True
+    noise_base_lin_vel: float = 0.5  # m/s, U(-a, a)
+    noise_base_ang_vel: float = 0.2  # rad/s
+    noise_joint_pos: float = 0.02  # rad
+    noise_joint_vel: float = 0.5  # rad/s
+
+
+@dataclass
+class ActionsCfg:
+    """Action layout and scales (ours, documented in ``actions.py``).
+
+    ``q_cmd = q_default + s_q a``; ``u_ref = s_u tau_limit a``; ``w = s_w a + w0``;
+    ``xdot_cmd = [s_x_lin a_lin; s_x_ang a_ang]`` in the heading (yaw) frame of the base,
+    rotated to the world before eq. 10. ``s_q`` defaults to BeyondMimic's per-joint scale.
+    """
+
+    joint_pos_scale: tuple[float, ...] = tuple(float(s) for s in C.ACTION_SCALE_BEYONDMIMIC)
+    u_ref_scale: float = 0.2
+    w_scale: float = 1.0
+    w_offset: float = 0.0
+    xdot_lin_scale: float = 0.5  # m/s per unit action
+    xdot_ang_scale: float = 0.5  # rad/s per unit action
+    clip: float = 100.0  # |a| clip before scaling (Isaac Lab style guard against exploding policies)
+
+
+@dataclass
+class ControllerCfg:
+    """Table IV controller gains (K_tau set to 0 by the -RTC variant) and FCS contact values."""
+
+    K_vel_lin: float = 5.0
+    K_vel_ang: float = 10.0
+    K_tau: float = 100.0
+    K_lin: float = 1e-3
+    K_ang: float = 0.02
+    fcs_w_contact: float = 1.0
+    fcs_w_swing: float = 0.0
+    # "auto": the fused graph-capturable Warp kernel on warp+cuda, torch otherwise; "warp" forces the
+    # kernel on the warp backend (any device), "torch" forces the torch controller.
+    kernel: str = "auto"
+
+
+@dataclass
+class TerminationsCfg:
+    """BeyondMimic's early terminations + time-out + physics failure."""
+
+    enabled: bool = True
+    anchor_height: float = 0.25  # |z - z_ref| of the anchor (m)
+    anchor_ori: float = 0.8  # |g_b,z - g_ref,z| of projected gravity
+    ee_height: float = 0.25  # |z - z_ref| of any foot/hand (m)
+    ee_bodies: tuple[str, ...] = C.END_EFFECTOR_BODIES
+    max_episode_s: float = 10.0  # Table IV
+    max_abs_qvel: float = 1e3  # a world whose |qvel| exceeds this has exploded
+    # backend.check() (buffer overflow -> SimOverflowError; mjc: auto-reset worlds) every k policy
+    # steps, from the first. None: every step on cpu (cheap; mjc's auto-reset worlds caught at once),
+    # every 50 steps (1 s) on cuda, where check() copies buffers to the host (a sync). NaN/exploded
+    # worlds are caught every step on the device by ``physics_failure`` either way.
+    check_interval: int | None = None
+
+
+@dataclass
+class EventsCfg:
+    """Table III domain randomisation; each row can be switched off (range 0 / flag False)."""
+
+    enabled: bool = True
+    # HybridMimic-input noise (controller model only): multipliers U(1-a, 1+a), offsets U(-a, a).
+    ctrl_mass: float = 0.02
+    ctrl_inertia: float = 0.02
+    ctrl_jacobian: float = 0.02
+    ctrl_r_offset: float = 0.02  # m
+    # Initial state at reset (reference state + noise).
+    init_joint_pos: float = 0.1  # rad
+    # BeyondMimic's root pose / velocity perturbation at reset (x, y, z, roll, pitch, yaw).
+    init_root_pose: tuple[float, ...] = (0.05, 0.05, 0.01, 0.1, 0.1, 0.2)
+    init_root_vel: tuple[float, ...] = (0.5, 0.5, 0.2, 0.52, 0.52, 0.78)
+    # Startup: CoM offset of these bodies (U(-a, a) per axis) and foot friction U(lo, hi).
+    com_offset: float = 0.025
+    com_bodies: tuple[str, ...] = ("Trunk",)
+    foot_friction: tuple[float, float] | None = (0.3, 1.6)  # BeyondMimic's static-friction range; None: off
+    # Pushes: interval U(lo, hi) seconds; velocity added to the base, ranges as init_root_vel.
+    push_interval_s: tuple[float, float] = (1.0, 3.0)
+    push_vel: tuple[float, ...] = (0.5, 0.5, 0.2, 0.52, 0.52, 0.78)
+
+
+@dataclass
+class CommandCfg:
+    """The motion reference and BeyondMimic's adaptive (failure-weighted) start-phase sampling."""
+
+    motion: str = "walk"  # built-in name or a clip file path
+    adaptive: bool = True
+    bin_s: float = 1.0  # one bin per second of the clip (BeyondMimic)
+    adaptive_uniform_ratio: float = 0.1
+    adaptive_kernel_size: int = 1
+    adaptive_lambda: float = 0.8
+    adaptive_alpha: float = 0.001
+    fixed_start_phase: float | None = None  # seconds; Play configs use 0.0
+
+
+@dataclass
+class MimicEnvCfg:
+    num_envs: int = 64
+    backend: str = "mjc"  # "mjc" | "warp"
+    device: str = "cpu"
+    variant: str = "hybrid"
+    seed: int = 0
+    decimation: int = C.DECIMATION
+    physics_dt: float = C.PHYSICS_DT
+    backend_cfg: dict = field(default_factory=dict)
+    rewards: RewardsCfg = field(default_factory=RewardsCfg)
+    observations: ObservationsCfg = field(default_factory=ObservationsCfg)
+    actions: ActionsCfg = field(default_factory=ActionsCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    terminations: TerminationsCfg = field(default_factory=TerminationsCfg)
+    events: EventsCfg = field(default_factory=EventsCfg)
+    command: CommandCfg = field(default_factory=CommandCfg)
+
+    @property
+    def policy_dt(self) -> float:
+        return self.decimation * self.physics_dt
+
+    def validate(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"MimicEnvCfg.variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.backend not in ("mjc", "warp"):
+            raise ValueError(f"MimicEnvCfg.backend must be 'mjc' or 'warp', got {self.backend!r}")
+        if not isinstance(self.num_envs, int) or self.num_envs <= 0:
+            raise ValueError(f"MimicEnvCfg.num_envs must be a positive int, got {self.num_envs!r}")
+        if self.decimation < 1 or self.physics_dt <= 0:
+            raise ValueError(f"MimicEnvCfg: bad decimation {self.decimation} / physics_dt {self.physics_dt}")
+        if self.controller.kernel not in ("auto", "torch", "warp"):
+            raise ValueError(
+                f"ControllerCfg.kernel must be 'auto', 'torch' or 'warp', got {self.controller.kernel!r}"
+            )
+        if self.controller.kernel == "warp" and self.backend != "warp":
+            raise ValueError("ControllerCfg.kernel='warp' needs backend='warp' (the mjc backend uses torch)")
+        ci = self.terminations.check_interval
+        if ci is not None and (not isinstance(ci, int) or isinstance(ci, bool) or ci < 1):
+            raise ValueError(f"TerminationsCfg.check_interval must be None or an int >= 1, got {ci!r}")
+        if self.observations.history < 1:
+            raise ValueError(f"ObservationsCfg.history must be >= 1, got {self.observations.history}")
+        if len(self.actions.joint_pos_scale) != C.NUM_JOINTS:
+            raise ValueError(f"ActionsCfg.joint_pos_scale needs {C.NUM_JOINTS} values")
+        for name in self.rewards.tracked_bodies + self.terminations.ee_bodies + self.events.com_bodies:
+            if name not in C.BODY_NAMES:
+                raise ValueError(f"MimicEnvCfg: unknown body {name!r}; bodies: {C.BODY_NAMES}")
+
+    @property
+    def is_hybrid(self) -> bool:
+        return self.variant in HYBRID_VARIANTS
+
+    @property
+    def uses_fcs(self) -> bool:
+        return self.variant in ("hybrid_fcs", "hybrid_fcs_rtc")

@@ -1,0 +1,396 @@
+"""MimicEnv: the vectorised motion-mimicking environment (rsl-rl 5.x ``VecEnv``).
+
+One policy step (50 Hz): check + clip the action -> scaled commands into the controller's
+persistent buffers -> ``backend.step(decimation)`` (10 substeps of 2 ms, the controller runs in
+the substep hook) -> phase += dt -> reference at the new phase -> terminations, rewards -> reset
+of done envs -> pushes -> observations. Variants (``cfg.variant``) are described in
+``actions.py``; reward terms in ``rewards.py``; observations in ``observations.py``.
+
+``xddot_sim`` (centroidal acceleration reward) is the finite difference of
+``xdot = [com_vel; base_ang_vel_w]`` over the *last substep*, the same substep whose ``F*``,
+``u_FF`` and ``xddot_cmd`` the HybridMimic rewards use (and whose contact solve gives ``F_sim``).
+Rewards are multiplied by the policy dt when ``cfg.rewards.scale_by_dt`` (Isaac Lab's convention).
+
+Host synchronisation (cuda): ``step`` reads device data on the host only where the backend API or a
+contract needs it: the action NaN check (before physics), one packed copy of the done / failed /
+push flags (the backend's ``reset`` takes host env ids), the backend's own ``reset`` (it validates
+qpos/qvel on the host) and ``backend.check()`` every ``terminations.check_interval`` steps. Env ids
+are handed to the backend as cpu tensors; counters and logged values stay on the device.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from hybridmimic_rl.control import CentroidalParams
+from hybridmimic_rl.sim import make_backend
+from robots.t1 import constants as C
+
+from . import events as E
+from . import observations as O
+from . import rewards as R
+from . import terminations as T
+from .actions import ActionScales, action_dim, action_slices, action_terms, check_actions, process_actions
+from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
+from .config import BEYONDMIMIC_TERMS, HYBRID_TERMS, MimicEnvCfg
+from .controller import SubstepController
+
+TERMINATIONS = ("anchor_height", "anchor_ori", "ee_height", "physics_failure", "time_out")
+
+
+def _controller_view(name: str) -> property:
+    """Read-only view of the substep controller's persistent buffer ``name`` (viewer / exporter)."""
+    return property(lambda self: getattr(self.controller, name), doc=f"``controller.{name}``")
+
+
+class MimicEnv(VecEnv):
+    """See the module docstring. ``clip`` overrides ``cfg.command.motion`` (a MotionClip object)."""
+
+    def __init__(self, cfg: MimicEnvCfg, clip=None) -> None:
+        cfg.validate()
+        self.cfg = cfg
+        self.variant = cfg.variant
+        self.num_envs = cfg.num_envs
+        self.num_actions = action_dim(cfg.variant)
+        self.dt = cfg.policy_dt
+        self.max_episode_length = int(math.ceil(cfg.terminations.max_episode_s / self.dt))
+        if clip is None:
+            from hybridmimic_rl.motion.library import load_motion
+
+            clip = load_motion(cfg.command.motion)
+        self.sim = make_backend(cfg.backend, cfg.num_envs, device=cfg.device, **cfg.backend_cfg)
+        self.device = self.sim.device
+        dev, N = self.device, self.num_envs
+        self.motion = MotionTensors(clip, dev)
+        self.gen = torch.Generator(device=dev)
+        self.gen.manual_seed(cfg.seed)
+        self.sampler = AdaptiveSampler(self.motion.duration, cfg.command, dev, self.gen)
+
+        ids = lambda names: torch.tensor([C.BODY_NAMES.index(b) for b in names], device=dev)  # noqa: E731
+        self.tracked_ids = ids(cfg.rewards.tracked_bodies)
+        self.undesired_ids = ids(cfg.rewards.undesired_contact_bodies)
+        self.ee_ids = ids(cfg.terminations.ee_bodies)
+        f32 = dict(dtype=torch.float32, device=dev)
+        self.tau_limit = torch.tensor(C.TORQUE_LIMIT, **f32)
+        self.default_joint_pos = torch.tensor(C.DEFAULT_JOINT_POS, **f32)
+        self.joint_range = torch.tensor(self.sim.mj_model.jnt_range[1:], **f32)
+        self.scales = ActionScales.from_cfg(cfg, dev)
+        bm = cfg.variant == "beyondmimic"
+        K_P = torch.tensor(C.KP_BEYONDMIMIC if bm else C.KP_HYBRID, **f32)
+        K_D = torch.tensor(C.KD_BEYONDMIMIC if bm else C.KD_HYBRID, **f32)
+        cc = cfg.controller
+        self.params = (
+            None
+            if bm
+            else CentroidalParams(
+                K_vel_lin=cc.K_vel_lin,
+                K_vel_ang=cc.K_vel_ang,
+                K_tau=cc.K_tau,
+                K_lin=cc.K_lin,
+                K_ang=cc.K_ang,
+                use_rtc=cfg.variant != "hybrid_fcs_rtc",
+            )
+        )
+        self.ctrl_noise = E.ControllerNoise.identity(N, dev)
+        use_warp = cc.kernel == "warp" or (
+            cc.kernel == "auto" and cfg.backend == "warp" and dev.type == "cuda"
+        )
+        self.controller = SubstepController(
+            N, dev, cfg.is_hybrid, self.params, K_P, K_D, self.tau_limit, self.ctrl_noise, use_warp
+        )
+        self.sim.set_substep_hook(self.controller)
+        self.reward_names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if cfg.is_hybrid else ())
+        self.reward_names = tuple(k for k in self.reward_names if getattr(cfg.rewards, k).weight != 0.0)
+
+        self.episode_length_buf = torch.zeros(N, dtype=torch.long, device=dev)
+        self.phase_s = torch.zeros(N, **f32)
+        self.action = torch.zeros(N, self.num_actions, **f32)
+        self.prev_action = torch.zeros(N, self.num_actions, **f32)
+        self.xddot_sim = torch.zeros(N, 6, **f32)
+        self.push_timer = torch.zeros(N, **f32)
+        self.push_interval = torch.zeros(N, **f32)
+        self.episode_sums = {k: torch.zeros(N, **f32) for k in self.reward_names}
+        self._physics_failures = torch.zeros((), dtype=torch.long, device=dev)
+        ci = cfg.terminations.check_interval
+        self.check_interval = ci if ci is not None else (1 if dev.type == "cpu" else 50)
+        self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
+        # a just-reset env cannot be due for a push in the same step when the shortest interval
+        # exceeds dt; then the push flags are known before the resets and travel in the same copy
+        self._push_flags_early = cfg.events.push_interval_s[0] > self.dt
+        self.history = O.History(N, cfg.observations.history, O.POLICY_FRAME_DIM, dev)
+        self.noise_half_width = O.noise_scale(cfg.observations, dev)
+        self.env_origin = torch.zeros(N, 3, **f32)
+
+        if cfg.events.enabled:  # startup events (Table III): CoM offset, foot friction
+            if cfg.events.com_offset > 0:
+                E.randomize_com(self.sim, cfg.events, self.gen)
+            if cfg.events.foot_friction is not None:
+                E.randomize_friction(self.sim, cfg.events, self.gen)
+        self.ref: RefState = self.motion.sample(self.phase_s)
+        self._reset_envs(torch.arange(N, device=dev), torch.arange(N))
+        self._obs = self._compute_obs()
+
+    # ------------------------------------------------------------------ VecEnv API
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        check_actions(actions, self.num_envs, self.num_actions)
+        a = actions.to(self.device, torch.float32).clamp(-self.cfg.actions.clip, self.cfg.actions.clip)
+        self.prev_action.copy_(self.action)
+        self.action.copy_(a)
+        c = self.controller
+        cmd = process_actions(
+            a,
+            self.variant,
+            self.scales,
+            self.sim.qpos[:, 3:7],
+            self.ref.contact,
+            (self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing),
+        )
+        c.q_cmd.copy_(cmd["q_cmd"])
+        if self.cfg.is_hybrid:
+            c.u_ref.copy_(cmd["u_ref"])
+            c.w.copy_(cmd["w"])
+            c.xdot_cmd.copy_(cmd["xdot_cmd"])
+            if self.cfg.events.enabled:
+                E.sample_controller_noise(self.ctrl_noise, self.cfg.events, self.gen)
+        self.sim.step(self.cfg.decimation)
+
+        self.episode_length_buf += 1
+        self.phase_s += self.dt
+        self._update_reference()
+        if self.cfg.is_hybrid:
+            xdot = torch.cat([self.sim.com_vel, self.sim.base_ang_vel_w], dim=-1)
+            self.xddot_sim.copy_((xdot - c.xdot_prev) / self.cfg.physics_dt)
+
+        failed = self._physics_failed()
+        term = self.termination_terms(failed)
+        time_outs = T.time_out(
+            self.episode_length_buf, self.max_episode_length, self.phase_s, self.motion.duration, self.dt
+        )
+        early = term["anchor_height"] | term["anchor_ori"] | term["ee_height"] | failed
+        time_outs = time_outs & ~early
+        dones = early | time_outs
+
+        scale = self.dt if self.cfg.rewards.scale_by_dt else 1.0
+        reward, terms = self.reward_terms(scale)
+        reward = reward.masked_fill(failed, 0.0)
+        log: dict[str, float | torch.Tensor] = {}
+        for k, v in terms.items():
+            v = v.masked_fill(failed, 0.0)
+            self.episode_sums[k] += v
+            log[f"Reward/{k}"] = v.mean()
+        term["time_out"] = time_outs
+        term["physics_failure"] = failed
+        self._physics_failures += failed.sum()
+        done_h, early_h, push_h = self._host_flags(dones, early)  # the one packed device -> host copy
+        if done_h.numel():
+            done_ids = done_h.to(self.device)
+            for k in self.reward_names:
+                log[f"Episode_Reward/{k}"] = (
+                    self.episode_sums[k][done_ids].mean() / self.cfg.terminations.max_episode_s
+                )
+            for k in TERMINATIONS:
+                log[f"Episode_Termination/{k}"] = term[k][done_ids].float().sum()
+            self.sampler.update(self.phase_s[early_h.to(self.device)])
+            self._reset_envs(done_ids, done_h)
+        log["Metrics/physics_failures_total"] = self._physics_failures.float()
+        log["Metrics/sampling_entropy"] = self.sampler.entropy()
+        self._apply_pushes(push_h)
+        self._obs = self._compute_obs()
+        extras = {"time_outs": time_outs, "log": log}
+        return self._obs, reward, dones, extras
+
+    # ------------------------------------------------------------------ pieces
+    def _update_reference(self) -> None:
+        self.ref = self.motion.sample(self.phase_s)
+        self.ref_body_pos_rel, self.ref_body_quat_rel = relative_reference_bodies(
+            self.ref.body_pos_w, self.ref.body_quat_w, self.sim.body_pos_w[:, 0], self.sim.body_quat_w[:, 0]
+        )
+
+    @property
+    def physics_failures(self) -> int:
+        """Physics failures since construction (reads a device counter: a host sync)."""
+        return int(self._physics_failures)
+
+    def _physics_failed(self) -> torch.Tensor:
+        failed = T.physics_failure(self.sim.qpos, self.sim.qvel, self.cfg.terminations.max_abs_qvel)
+        check = self._num_steps % self.check_interval == 0
+        self._num_steps += 1
+        if check:  # host-side health check (raises SimOverflowError on buffer overflow)
+            bad = self.sim.check()
+            if bad.numel():
+                failed[bad.to(self.device)] = True
+        return failed
+
+    def _host_flags(
+        self, dones: torch.Tensor, early: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Cpu ids of done, early-terminated and (when knowable before the resets) push-due envs,
+        from one device -> host copy. Push-due ids are ``None`` when they must wait for the resets."""
+        flags = [dones, early]
+        early_push = self.cfg.events.enabled and self._push_flags_early
+        if early_push:  # same float32 sum as ``_apply_pushes``; a just-reset env is never due
+            flags.append((self.push_timer + self.dt >= self.push_interval) & ~dones)
+        h = torch.stack(flags).cpu()
+        ids = [torch.nonzero(f).flatten() for f in h]
+        return ids[0], ids[1], ids[2] if early_push else None
+
+    def reward_terms(self, scale: float = 1.0) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Weighted reward terms of the current state (times ``scale``; ``step`` uses the dt)."""
+        return R.compute_rewards(self, self.reward_names, scale)
+
+    def refresh_reference(self) -> None:
+        """Recompute the reference at the current phases (after an external ``sim.reset``)."""
+        self._update_reference()
+
+    def termination_terms(self, failed: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Early-termination flags of the current state (all False when disabled)."""
+        if failed is None:
+            failed = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        tc, s, ref = self.cfg.terminations, self.sim, self.ref
+        if not tc.enabled:
+            z = torch.zeros_like(failed)
+            return {"anchor_height": z, "anchor_ori": z, "ee_height": z}
+        return {
+            "anchor_height": T.anchor_height(ref.body_pos_w[:, 0], s.body_pos_w[:, 0], tc.anchor_height)
+            & ~failed,
+            "anchor_ori": T.anchor_orientation(ref.body_quat_w[:, 0], s.body_quat_w[:, 0], tc.anchor_ori)
+            & ~failed,
+            "ee_height": T.ee_height(
+                ref.body_pos_w[:, self.ee_ids], s.body_pos_w[:, self.ee_ids], tc.ee_height
+            )
+            & ~failed,
+        }
+
+    def _reset_envs(self, env_ids: torch.Tensor, env_ids_host: torch.Tensor) -> None:
+        """Reset ``env_ids`` (device tensor; ``env_ids_host``: the same ids on the cpu, for the backend)."""
+        k = env_ids.numel()
+        fixed = self.cfg.command.fixed_start_phase
+        if fixed is not None:
+            t0 = torch.full((k,), float(fixed), device=self.device).clamp(0.0, self.motion.duration)
+        else:
+            t0 = self.sampler.sample(k)
+        self.phase_s[env_ids] = t0
+        ref = self.motion.sample(t0)
+        qpos, qvel = E.reset_state(ref, self.cfg.events, self.joint_range, self.gen)
+        self.sim.reset(env_ids_host, qpos, qvel)
+        self.episode_length_buf[env_ids] = 0
+        self.action[env_ids] = 0.0
+        self.prev_action[env_ids] = 0.0
+        self.xddot_sim[env_ids] = 0.0
+        self.controller.reset_outputs(env_ids)
+        for v in self.episode_sums.values():
+            v[env_ids] = 0.0
+        self.push_timer[env_ids] = 0.0
+        self.push_interval[env_ids] = E.sample_push_interval(self.cfg.events, k, self.device, self.gen)
+        self._update_reference()
+        frame = O.policy_frame(
+            self.ref.joint_pos[env_ids],
+            self.ref.joint_vel[env_ids],
+            self.sim.qpos[env_ids],
+            self.sim.qvel[env_ids],
+            self.default_joint_pos,
+        )
+        self.history.fill(env_ids, frame)
+
+    def _apply_pushes(self, ids_host: torch.Tensor | None) -> None:
+        """Pushes of the envs due now; ``ids_host`` (cpu) from ``_host_flags`` or None: find them here."""
+        if not self.cfg.events.enabled:
+            return
+        self.push_timer += self.dt
+        if ids_host is None:
+            ids_host = torch.nonzero(self.push_timer >= self.push_interval).flatten().cpu()
+        if ids_host.numel() == 0:
+            return
+        ids = ids_host.to(self.device)
+        qvel = E.push_qvel(self.sim.qvel[ids], self.cfg.events, self.gen)
+        self.sim.reset(ids_host, self.sim.qpos[ids].clone(), qvel)
+        self.push_timer[ids] = 0.0
+        self.push_interval[ids] = E.sample_push_interval(self.cfg.events, ids.numel(), self.device, self.gen)
+
+    def _compute_obs(self) -> TensorDict:
+        frame = O.policy_frame(
+            self.ref.joint_pos, self.ref.joint_vel, self.sim.qpos, self.sim.qvel, self.default_joint_pos
+        )
+        if self.cfg.observations.noise and self.cfg.events.enabled:
+            frame = O.add_uniform_noise(frame, self.noise_half_width, self.gen)
+        self.history.push(frame)
+        critic = O.critic_obs(
+            self.ref.body_pos_w[:, 0],
+            self.ref.body_quat_w[:, 0],
+            self.sim.body_pos_w[:, 0],
+            self.sim.body_quat_w[:, 0],
+            self.env_origin,
+        )
+        return TensorDict(
+            {"policy": self.history.flat().clone(), "critic": critic}, batch_size=[self.num_envs]
+        )
+
+    # ------------------------------------------------------------------ viewer / exporter
+    F_star = _controller_view("F_star")
+    u_ff = _controller_view("u_ff")
+    u_ff_raw = _controller_view("u_ff_raw")
+    u_ref = _controller_view("u_ref")
+    w = _controller_view("w")
+    u = _controller_view("u")
+    xddot_cmd = _controller_view("xddot_cmd")
+    xdot_cmd = _controller_view("xdot_cmd")
+
+    def layout(self) -> dict:
+        """Action / observation layout for ONNX metadata: names, slices, scales, gains, history."""
+        sl = action_slices(self.variant)
+        s = self.scales
+        actions = {
+            name: {"start": sl[name].start, "stop": sl[name].stop} for name, _ in action_terms(self.variant)
+        }
+        actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist())
+        if self.cfg.is_hybrid:
+            actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)
+            actions["xdot_cmd"].update(scale=s.xdot_scale.tolist(), offset=0.0, frame="base_heading")
+            if "w" in actions:
+                actions["w"].update(scale=s.w_scale, offset=s.w_offset)
+        pol = O.term_slices(O.POLICY_TERMS)
+        return {
+            "variant": self.variant,
+            "num_actions": self.num_actions,
+            "action_clip": self.cfg.actions.clip,
+            "actions": actions,
+            "joint_names": list(C.JOINT_NAMES),
+            "default_joint_pos": C.DEFAULT_JOINT_POS.tolist(),
+            "K_P": self.controller.K_P.tolist(),
+            "K_D": self.controller.K_D.tolist(),
+            "tau_limit": C.TORQUE_LIMIT.tolist(),
+            "fcs_w": [self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing]
+            if self.cfg.uses_fcs
+            else None,
+            "controller": None
+            if self.params is None
+            else {
+                "K_vel_lin": self.params.K_vel_lin,
+                "K_vel_ang": self.params.K_vel_ang,
+                "K_tau": self.params.K_tau_eff,
+                "K_lin": self.params.K_lin,
+                "K_ang": self.params.K_ang,
+            },
+            "observations": {
+                "policy": {
+                    "history": self.cfg.observations.history,
+                    "order": "oldest_first",
+                    "frame_dim": O.POLICY_FRAME_DIM,
+                    "frame": {k: [v.start, v.stop] for k, v in pol.items()},
+                    "joint_pos_relative_to_default": True,
+                },
+                "critic": {k: [v.start, v.stop] for k, v in O.term_slices(O.CRITIC_TERMS).items()},
+            },
+            "policy_dt": self.dt,
+            "physics_dt": self.cfg.physics_dt,
+        }
+
+    def close(self) -> None:
+        self.sim.set_substep_hook(None)

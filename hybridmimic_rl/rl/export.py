@@ -1,0 +1,230 @@
+"""Export a checkpoint's actor to ONNX (normaliser baked in) plus the deployer's metadata JSON.
+
+ONNX graph: input ``obs`` (B, actor_obs_dim) float32 — the actor observation groups
+concatenated in ``obs_groups["actor"]`` order — output ``actions`` (B, num_actions), the
+deterministic (mean) action.  The metadata JSON (:func:`deploy_metadata`) also goes into the
+ONNX file's ``metadata_props`` under the key ``hybridmimic``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from hybridmimic_rl.rl.checkpoint import load_checkpoint
+from robots.t1 import constants as C
+
+META_FORMAT = "hybridmimic-deploy-1"
+
+
+def build_actor(ckpt: dict, device: str = "cpu") -> torch.nn.Module:
+    """Rebuild the rsl-rl actor (MLPModel) of a checkpoint from its stored config and weights."""
+    from rsl_rl.utils import resolve_class
+
+    cfg = ckpt["infos"]["agent_cfg"]
+    sd = ckpt["actor_state_dict"]
+    in_dim = int(sd["mlp.0.weight"].shape[1])
+    num_actions = _num_actions(sd)
+    obs = TensorDict({"actor_obs": torch.zeros(1, in_dim)}, batch_size=[1])
+    actor_class, actor_cfg = resolve_class(cfg["actor"])
+    actor = actor_class(obs, {"actor": ["actor_obs"]}, "actor", num_actions, **actor_cfg)
+    actor.load_state_dict(sd, strict=True)
+    return actor.to(device).eval()
+
+
+def _num_actions(sd: dict) -> int:
+    for key in ("distribution.std_param", "distribution.log_std_param"):
+        if key in sd:
+            return int(sd[key].shape[0])
+    last = max(
+        (k for k in sd if k.startswith("mlp.") and k.endswith(".weight")), key=lambda k: int(k.split(".")[1])
+    )
+    return int(sd[last].shape[0])
+
+
+def actor_obs_dim(ckpt: dict) -> int:
+    return int(ckpt["actor_state_dict"]["mlp.0.weight"].shape[1])
+
+
+class _OnnxActor(torch.nn.Module):
+    """normaliser → MLP → deterministic output (the mean of the Gaussian)."""
+
+    def __init__(self, actor: torch.nn.Module) -> None:
+        super().__init__()
+        m = actor.as_onnx(verbose=False)
+        self.obs_normalizer, self.mlp, self.out = m.obs_normalizer, m.mlp, m.deterministic_output
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.out(self.mlp(self.obs_normalizer(obs)))
+
+
+def torch_policy(ckpt: dict):
+    """``f(obs (B, d) np/torch) -> actions (B, a) np.float32`` — the reference the ONNX must match."""
+    actor = build_actor(ckpt)
+    mod = _OnnxActor(actor).eval()
+
+    def f(obs) -> np.ndarray:
+        with torch.no_grad():
+            return mod(torch.as_tensor(np.asarray(obs, dtype=np.float32))).numpy()
+
+    return f
+
+
+def deploy_metadata(ckpt: dict) -> dict:
+    """Everything a deployer needs besides the ONNX weights (plain JSON)."""
+    infos = ckpt["infos"]
+    env_cfg = infos["env_cfg"]
+    variant = infos["variant"]
+    hybrid = variant != "beyondmimic"
+    obs_cfg = env_cfg.get("observations", {})
+    act_cfg = env_cfg.get("actions", {})
+    ctl_cfg = env_cfg.get("controller", {})
+    env_layout = infos.get("env_layout") or {}  # MimicEnv.layout() at training time: the source of truth
+    kp = env_layout.get("K_P", (C.KP_HYBRID if hybrid else C.KP_BEYONDMIMIC).tolist())
+    kd = env_layout.get("K_D", (C.KD_HYBRID if hybrid else C.KD_BEYONDMIMIC).tolist())
+    from hybridmimic_rl.envs import observations as O
+
+    layout = _action_layout(variant)
+    meta = {
+        "format": META_FORMAT,
+        "task_id": infos["task_id"],
+        "variant": variant,
+        "iteration": int(ckpt["iter"]),
+        "joint_names": list(C.JOINT_NAMES),
+        "body_names": list(C.BODY_NAMES),
+        "foot_sites": list(C.FOOT_SITES),
+        "kp": kp,
+        "kd": kd,
+        "default_joint_pos": C.DEFAULT_JOINT_POS.tolist(),
+        "default_qpos": C.DEFAULT_QPOS.tolist(),
+        "torque_limit": C.TORQUE_LIMIT.tolist(),
+        "physics_dt": float(env_cfg.get("physics_dt", C.PHYSICS_DT)),
+        "decimation": int(env_cfg.get("decimation", C.DECIMATION)),
+        "policy_dt": float(env_cfg.get("physics_dt", C.PHYSICS_DT))
+        * int(env_cfg.get("decimation", C.DECIMATION)),
+        "observation": {
+            "input_name": "obs",
+            "dim": actor_obs_dim(ckpt),
+            "history": int(obs_cfg.get("history", 4)),
+            "history_order": "oldest_first",
+            "frame_terms": [[name, int(d)] for name, d in O.POLICY_TERMS],
+            "frame_dim": int(O.POLICY_FRAME_DIM),
+            "joint_pos_relative_to_default": True,
+            "base_velocities_frame": "trunk",
+        },
+        "action": {
+            "output_name": "actions",
+            "dim": sum(d for _, d in layout),
+            "layout": [[name, int(d)] for name, d in layout],
+            "clip": float(act_cfg.get("clip", 100.0)),
+            "joint_pos_scale": list(act_cfg.get("joint_pos_scale", C.ACTION_SCALE_BEYONDMIMIC.tolist())),
+            "u_ref_scale": float(act_cfg.get("u_ref_scale", 0.0)),
+            "w_scale": float(act_cfg.get("w_scale", 1.0)),
+            "w_offset": float(act_cfg.get("w_offset", 0.0)),
+            "xdot_lin_scale": float(act_cfg.get("xdot_lin_scale", 0.0)),
+            "xdot_ang_scale": float(act_cfg.get("xdot_ang_scale", 0.0)),
+            "xdot_cmd_frame": "heading",
+        },
+        "controller": None,
+        "env_layout": env_layout or None,
+    }
+    if hybrid:
+        meta["controller"] = {
+            "K_vel_lin": float(ctl_cfg.get("K_vel_lin", 5.0)),
+            "K_vel_ang": float(ctl_cfg.get("K_vel_ang", 10.0)),
+            "K_tau": float(ctl_cfg.get("K_tau", 100.0)),
+            "K_lin": float(ctl_cfg.get("K_lin", 1e-3)),
+            "K_ang": float(ctl_cfg.get("K_ang", 0.02)),
+            "tau_limit": C.TORQUE_LIMIT.tolist(),
+            "use_rtc": variant != "hybrid_fcs_rtc",
+            "fcs": variant in ("hybrid_fcs", "hybrid_fcs_rtc"),
+            "fcs_w_contact": float(ctl_cfg.get("fcs_w_contact", 1.0)),
+            "fcs_w_swing": float(ctl_cfg.get("fcs_w_swing", 0.0)),
+        }
+    if meta["action"]["dim"] != _num_actions(ckpt["actor_state_dict"]):
+        raise ValueError(
+            f"action layout {layout} of variant {variant!r} has {meta['action']['dim']} entries, "
+            f"the checkpoint's actor outputs {_num_actions(ckpt['actor_state_dict'])}"
+        )
+    return meta
+
+
+def _action_layout(variant: str) -> list[tuple[str, int]]:
+    """The env's action layout for a variant (read from ``hybridmimic_rl.envs.actions``)."""
+    from hybridmimic_rl.envs import actions as A
+
+    return [(str(k), int(d)) for k, d in A.action_terms(variant)]
+
+
+def export_checkpoint(
+    ckpt_path: str | Path, out_dir: str | Path | None = None, name: str = "policy"
+) -> tuple[Path, Path]:
+    """Write ``<out_dir>/<name>.onnx`` and ``<name>.json``; out_dir defaults to the checkpoint's folder."""
+    ckpt = load_checkpoint(ckpt_path)
+    out = Path(out_dir) if out_dir is not None else Path(ckpt_path).parent / "exported"
+    out.mkdir(parents=True, exist_ok=True)
+    meta = deploy_metadata(ckpt)
+    onnx_path, json_path = out / f"{name}.onnx", out / f"{name}.json"
+    export_onnx(build_actor(ckpt), actor_obs_dim(ckpt), onnx_path, meta)
+    _atomic_write_text(json_path, json.dumps(meta, indent=2))
+    return onnx_path, json_path
+
+
+def export_onnx(actor: torch.nn.Module, obs_dim: int, path: Path, meta: dict[str, Any]) -> None:
+    import onnx
+
+    mod = _OnnxActor(actor).eval().cpu()
+    tmp = path.with_name(path.name + ".tmp")
+    batch = torch.export.Dim("batch", min=1, max=1 << 16)
+    torch.onnx.export(
+        mod,
+        (torch.zeros(2, obs_dim),),
+        str(tmp),
+        input_names=["obs"],
+        output_names=["actions"],
+        opset_version=18,
+        dynamo=True,
+        external_data=False,
+        dynamic_shapes=({0: batch},),
+    )
+    model = onnx.load(str(tmp))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "hybridmimic", json.dumps(meta)
+    onnx.save(model, str(tmp))
+    os.replace(tmp, path)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def load_metadata(path: str | Path) -> dict:
+    """Read and validate a deploy metadata JSON (errors name the file and the missing key)."""
+    path = Path(path)
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"deploy metadata {path} cannot be read: {e}") from e
+    if meta.get("format") != META_FORMAT:
+        raise ValueError(f"deploy metadata {path}: format {meta.get('format')!r}, expected {META_FORMAT!r}")
+    for key in (
+        "joint_names",
+        "kp",
+        "kd",
+        "default_joint_pos",
+        "observation",
+        "action",
+        "variant",
+        "decimation",
+    ):
+        if key not in meta:
+            raise ValueError(f"deploy metadata {path} lacks {key!r}")
+    return meta

@@ -1,0 +1,177 @@
+"""``python play.py --checkpoint PATH``: run a policy in the Play twin of its task and log to rerun.
+
+The task comes from the checkpoint (``<task>-Play``: no randomisation, no early termination, phase
+0), ``--task`` overrides it (same variant and motion required). The env fields that shape the
+policy's inputs/outputs (variant, actions, controller, observations.history, decimation,
+physics_dt, command.motion) are taken from the checkpoint so a run trained with overrides plays
+with the same ones. Headless runs save an ``.rrd`` (default ``<checkpoint dir>/play.rrd``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hybridmimic_rl.rl.checkpoint import base_task, check_compatible, load_checkpoint
+from hybridmimic_rl.rl.export import _OnnxActor, build_actor
+
+RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt")
+
+
+def restore_fields(cfg: Any, plain: dict, fields: tuple[str, ...]) -> None:
+    """Copy ``fields`` of a checkpoint's JSON env config back into a dataclass config (recursively)."""
+    for name in fields:
+        if name not in plain:
+            continue
+        cur = getattr(cfg, name)
+        if dataclasses.is_dataclass(cur):
+            restore_fields(cur, plain[name], tuple(f.name for f in dataclasses.fields(cur)))
+        else:
+            val = plain[name]
+            setattr(cfg, name, tuple(val) if isinstance(cur, tuple) and isinstance(val, list) else val)
+
+
+def play_env_cfg(ckpt: dict, task: str | None, backend: str | None, device: str, motion: str | None):
+    import tasks
+
+    infos = ckpt["infos"]
+    task = task or base_task(infos["task_id"]) + "-Play"
+    env_cfg, _ = tasks.get_cfgs(task)
+    check_compatible(ckpt, task, env_cfg.variant)
+    plain = infos["env_cfg"]
+    restore_fields(env_cfg, plain, RESTORED_FIELDS)
+    env_cfg.observations.history = int(
+        plain.get("observations", {}).get("history", env_cfg.observations.history)
+    )
+    env_cfg.command.motion = motion or plain.get("command", {}).get("motion", env_cfg.command.motion)
+    env_cfg.num_envs = 1
+    env_cfg.device = device
+    env_cfg.backend = backend or ("warp" if device.startswith("cuda") else "mjc")
+    env_cfg.validate()
+    return task, env_cfg
+
+
+def run_play(
+    ckpt_path: str,
+    task: str | None = None,
+    backend: str | None = None,
+    steps: int | None = None,
+    out: str | None = None,
+    serve: bool = False,
+    device: str | None = None,
+    motion: str | None = None,
+    path_every: int = 10,
+) -> dict:
+    """Roll the deterministic policy out for ``steps`` policy steps and log every step to rerun."""
+    from hybridmimic_rl.envs.mimic_env import MimicEnv
+    from hybridmimic_rl.viz import rerun_log as V
+
+    device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+    ckpt = load_checkpoint(ckpt_path)
+    task, env_cfg = play_env_cfg(ckpt, task, backend, device, motion)
+    env = MimicEnv(env_cfg)
+    actor = _OnnxActor(build_actor(ckpt, device=str(env.device))).eval()
+    groups = ckpt["infos"]["agent_cfg"]["obs_groups"]["actor"]
+    steps = steps or int(env.max_episode_length)
+    if out is None and not serve:
+        out = str(Path(ckpt_path).parent / "play.rrd")
+    rec = V.init_recording(f"hybridmimic_{task}", out=out, serve=serve)
+    V.log_body_geoms(rec, "world/robot", V.geoms_from_model(env.sim.mj_model))
+    V.log_body_geoms(rec, "world/reference", V.geoms_from_model(env.sim.mj_model), color=V.GHOST_COLOR)
+    V.log_series_styles(rec)
+    parents = V.body_parents(env.sim.mj_model)
+    hybrid = env_cfg.is_hybrid
+    thr = env_cfg.rewards.contact_force_threshold
+    obs = env.get_observations()
+    base_path, ref_path, rewards = [], [], []
+    t0 = time.time()
+    for k in range(steps):
+        with torch.no_grad():
+            a = actor(torch.cat([obs[g] for g in groups], dim=-1))
+        obs, rew, _dones, _extras = env.step(a)
+        rewards.append(float(rew[0]))
+        s, ref = env.sim, env.ref
+        V.set_step(rec, k + 1, (k + 1) * env.dt)
+        V.log_body_poses(rec, "world/robot", _np(s.body_pos_w[0]), _np(s.body_quat_w[0]))
+        V.log_body_poses(rec, "world/reference", _np(ref.body_pos_w[0]), _np(ref.body_quat_w[0]))
+        V.log_skeleton(rec, "world/robot", _np(s.body_pos_w[0]), parents)
+        V.log_skeleton(rec, "world/reference", _np(ref.body_pos_w[0]), parents, color=V.GHOST_COLOR)
+        base_path.append(_np(s.body_pos_w[0, 0]))
+        ref_path.append(_np(ref.body_pos_w[0, 0]))
+        V.log_base(rec, base_path[-1], ref_path[-1])
+        if k % path_every == 0 or k == steps - 1:
+            V.log_paths(rec, np.array(base_path), np.array(ref_path))
+        fz = _np(s.foot_normal_force[0])
+        V.log_grf_contact(
+            rec,
+            fz,
+            _np(env.F_star[0, :, 2]) if hybrid else None,
+            _np(env.w[0]) if hybrid else None,
+            (fz > thr).astype(np.float64),
+        )
+        V.log_knees(
+            rec, _np(env.u_ff[0]) if hybrid else None, _np(env.u_ref[0]) if hybrid else None, _np(env.u[0])
+        )
+    wall = time.time() - t0
+    err = np.linalg.norm(np.array(base_path) - np.array(ref_path), axis=-1)
+    rec.flush()
+    env.close()
+    return {
+        "task": task,
+        "steps": steps,
+        "out": out,
+        "mean_reward": float(np.mean(rewards)),
+        "mean_base_pos_error": float(err.mean()),
+        "wall_s": wall,
+    }
+
+
+def _np(x: torch.Tensor) -> np.ndarray:
+    return x.detach().cpu().double().numpy()
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--task", default=None, help="task id (default: <checkpoint task>-Play)")
+    p.add_argument("--backend", default=None, choices=["mjc", "warp"])
+    p.add_argument("--device", default=None)
+    p.add_argument("--steps", type=int, default=None, help="policy steps (default: one episode)")
+    p.add_argument("--motion", default=None, help="clip file / built-in name (default: the checkpoint's)")
+    p.add_argument(
+        "--out", default=None, help=".rrd file (default: <checkpoint dir>/play.rrd unless --serve)"
+    )
+    p.add_argument("--serve", action="store_true", help="serve the rerun web viewer")
+    p.add_argument("--export", action="store_true", help="also export ONNX + metadata next to the checkpoint")
+    a = p.parse_args(argv)
+    from hybridmimic_rl.rl.checkpoint import CheckpointError
+
+    try:
+        if a.export:
+            from hybridmimic_rl.rl.export import export_checkpoint
+
+            onnx_path, meta_path = export_checkpoint(a.checkpoint)
+            print(f"[play] exported {onnx_path} and {meta_path}")
+        res = run_play(a.checkpoint, a.task, a.backend, a.steps, a.out, a.serve, a.device, a.motion)
+    except CheckpointError as e:
+        print(f"play.py: error: {e}")
+        return 2
+    print(
+        f"[play] {res['task']}: {res['steps']} steps in {res['wall_s']:.1f}s | mean reward "
+        f"{res['mean_reward']:.4f} | mean base position error {res['mean_base_pos_error']:.3f} m"
+        + (f" | saved {res['out']}" if res["out"] else "")
+    )
+    if a.serve:
+        print("[play] web viewer running; Ctrl-C to quit")
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+    return 0

@@ -1,0 +1,69 @@
+"""Single-robot deploy loop (MuJoCo C + ONNX + numpy controller) from the exported files only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from test_rl_train import make_sway_clip, train_tiny
+
+from hybridmimic_rl.eval.deploy import DeployCfg, decode_action, observation_frame, run_deploy
+from hybridmimic_rl.motion import load_clip
+from hybridmimic_rl.rl.export import export_checkpoint, load_metadata
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    d = tmp_path_factory.mktemp("deploy")
+    clip_path = make_sway_clip(d / "sway.npz")
+    r = train_tiny(d, clip_path)
+    onnx_path, meta_path = export_checkpoint(d / "run" / "model_2.pt", d / "exported")
+    return r, onnx_path, meta_path, load_clip(clip_path)
+
+
+@pytest.mark.parametrize("hz", [500.0, 350.0])
+def test_deploy_runs_with_finite_state(bundle, hz):
+    _, onnx_path, meta_path, clip = bundle
+    res = run_deploy(onnx_path, meta_path, clip, DeployCfg(controller_hz=hz, steps=30))
+    assert res.physics_steps == 300  # 30 policy steps x decimation 10
+    assert res.base.pos.shape == (30, 3) and res.ref_base.pos.shape == (30, 3)
+    for arr in (res.base.pos, res.base.quat, res.logs["u_ff"], res.logs["u"], res.logs["F_star"]):
+        assert np.all(np.isfinite(arr))
+    # The controller ran at the asked rate: 0.6 s at 500 Hz = every physics step, at 350 Hz = 210 ticks.
+    assert res.controller_ticks == (300 if hz == 500.0 else 210)
+    # The feedforward is a real holding torque: F* carries the robot's weight (sum F_z ~ m g).
+    fz = res.logs["F_star"][:, :, 2].sum(-1)
+    assert np.all(np.abs(res.logs["u_ff"]).max(-1) > 0)
+    assert np.median(fz) == pytest.approx(31.614 * 9.81, rel=0.5)
+    tau = np.array(load_metadata(meta_path)["torque_limit"])
+    assert np.all(np.abs(res.logs["u"]) <= tau + 1e-9)
+
+
+def test_deploy_obs_and_action_match_the_env(bundle):
+    """The deploy loop's observation frame and action decoding equal MimicEnv's for the same state."""
+    r, _, meta_path, _ = bundle
+    meta = load_metadata(meta_path)
+    env = r.env
+    s = env.sim
+    ref = {"joint_pos": env.ref.joint_pos[0].double().numpy(), "joint_vel": env.ref.joint_vel[0].double().numpy()}
+    frame = observation_frame(meta, ref, s.qpos[0].double().numpy(), s.qvel[0].double().numpy())
+    from hybridmimic_rl.envs import observations as O
+
+    env_frame = O.policy_frame(env.ref.joint_pos, env.ref.joint_vel, s.qpos, s.qvel, env.default_joint_pos)[0]
+    np.testing.assert_allclose(frame, env_frame.double().numpy(), atol=1e-5)
+
+    from hybridmimic_rl.envs.actions import process_actions
+
+    a = torch.randn(1, env.num_actions, generator=torch.Generator().manual_seed(0))
+    quat = torch.tensor([[0.9238795, 0.0, 0.0, 0.3826834]])  # 45 deg heading
+    contact = torch.tensor([[1.0, 0.0]])
+    want = process_actions(a, "hybrid", env.scales, quat, contact, (1.0, 0.0))
+    got = decode_action(meta, a[0].double().numpy(), quat[0].double().numpy(), contact[0].double().numpy())
+    for k in ("q_cmd", "u_ref", "w", "xdot_cmd"):
+        np.testing.assert_allclose(got[k], want[k][0].double().numpy(), atol=1e-5, err_msg=k)
+
+
+def test_deploy_rejects_bad_rate(bundle):
+    _, onnx_path, meta_path, clip = bundle
+    with pytest.raises(ValueError, match="controller_hz"):
+        run_deploy(onnx_path, meta_path, clip, DeployCfg(controller_hz=0.0, steps=1))

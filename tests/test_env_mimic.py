@@ -1,0 +1,175 @@
+"""MimicEnv on the mjc backend: shapes, rollouts, reference replay, terminations, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from hybridmimic_rl.envs import VARIANTS, MimicEnv, MimicEnvCfg
+from hybridmimic_rl.envs import events as E
+from hybridmimic_rl.envs.config import BEYONDMIMIC_TERMS, HYBRID_TERMS
+from hybridmimic_rl.motion import clip_from_trajectory
+from robots.t1 import constants as C
+
+ACTION_DIM = {"beyondmimic": 23, "hybrid": 54, "hybrid_fcs": 52, "hybrid_fcs_rtc": 52}
+TRACKING = BEYONDMIMIC_TERMS[:6]
+
+
+def short_clip(frames: int = 16, fps: float = 50.0):
+    """Standing pose walking forward slowly while turning, small sinusoidal arm / hip motion."""
+    t = np.arange(frames) / fps
+    jp = np.tile(C.DEFAULT_JOINT_POS, (frames, 1))
+    for j, amp in (("Left_Shoulder_Pitch", 0.3), ("Right_Shoulder_Pitch", -0.3), ("Waist", 0.2)):
+        jp[:, C.JOINT_NAMES.index(j)] += amp * np.sin(2 * np.pi * t)
+    root = np.stack([0.2 * t, 0 * t, 0 * t + C.DEFAULT_BASE_HEIGHT], -1)
+    yaw = 0.3 * t
+    quat = np.stack([np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)], -1)
+    return clip_from_trajectory(root, quat, jp, fps)
+
+
+@pytest.fixture(scope="module")
+def clip():
+    return short_clip()
+
+
+def make_env(clip, variant="hybrid", num_envs=2, **kw) -> MimicEnv:
+    cfg = MimicEnvCfg(num_envs=num_envs, variant=variant, backend="mjc")
+    for k, v in kw.items():
+        obj = cfg
+        *path, last = k.split("__")
+        for p in path:
+            obj = getattr(obj, p)
+        setattr(obj, last, v)
+    return MimicEnv(cfg, clip=clip)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_zero_action_episode_every_variant(clip, variant):
+    env = make_env(clip, variant)
+    obs = env.get_observations()
+    assert env.num_actions == ACTION_DIM[variant]
+    assert obs["policy"].shape == (2, 4 * (4 * 23 + 6)) and obs["critic"].shape == (2, 18)
+    assert env.max_episode_length == 500
+    names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if variant != "beyondmimic" else ())
+    assert env.reward_names == names
+    seen_timeout = False
+    for _ in range(int(clip.duration / env.dt) + 2):
+        obs, rew, dones, extras = env.step(torch.zeros(2, env.num_actions))
+        assert rew.shape == (2,) and dones.shape == (2,) and dones.dtype == torch.bool
+        for x in (obs["policy"], obs["critic"], rew):
+            assert bool(torch.isfinite(x).all())
+        assert set(f"Reward/{k}" for k in names) <= set(extras["log"])
+        seen_timeout |= bool(extras["time_outs"].any())
+        if dones.any():
+            assert any(k.startswith("Episode_Reward/") for k in extras["log"])
+    assert seen_timeout  # the clip's end is a time-out
+    assert bool(torch.isfinite(env.u).all()) and bool((env.u.abs() <= env.tau_limit + 1e-4).all())
+    if variant != "beyondmimic":
+        assert env.F_star.shape == (2, 2, 6) and bool(torch.isfinite(env.F_star).all())
+        assert float(env.F_star[..., 2].sum(-1).mean()) > 0.5 * C.TOTAL_MASS * C.GRAVITY  # carries the robot
+    if variant in ("hybrid_fcs", "hybrid_fcs_rtc"):
+        assert set(env.w.flatten().tolist()) <= {0.0, 1.0}
+    lay = env.layout()
+    stops = sorted(v["stop"] for v in lay["actions"].values())
+    assert stops[-1] == env.num_actions and lay["observations"]["policy"]["frame_dim"] == 98
+
+
+def test_reference_replay_gives_max_tracking_reward(clip):
+    env = make_env(clip, "hybrid", events__enabled=False, command__fixed_start_phase=0.0)
+    for _ in range(10):
+        env.step(torch.zeros(2, env.num_actions))
+        qpos, qvel = E.reference_qpos_qvel(env.ref)
+        env.sim.reset(torch.arange(2), qpos, qvel)
+        env.refresh_reference()
+        _, terms = env.reward_terms(scale=1.0)
+        for k in TRACKING:
+            w = getattr(env.cfg.rewards, k).weight
+            assert float(terms[k].min()) > 0.97 * w, (k, terms[k])
+        assert not any(bool(v.any()) for v in env.termination_terms().values())
+
+
+def test_terminations_fire_and_feed_adaptive_sampling(clip):
+    env = make_env(clip, "beyondmimic", terminations__anchor_height=-1.0)
+    _, _, dones, extras = env.step(torch.zeros(2, env.num_actions))
+    assert dones.all() and not extras["time_outs"].any()
+    assert float(extras["log"]["Episode_Termination/anchor_height"]) == 2.0
+    assert float(env.sampler.failed_count.sum()) > 0.0
+    assert env.episode_length_buf.tolist() == [0, 0]  # reset
+
+
+def test_physics_failure_is_reset_and_counted(clip):
+    env = make_env(clip, "hybrid")
+    env.sim.datas[1].qvel[:] = np.nan  # corrupt world 1 behind the env's back
+    obs, rew, dones, extras = env.step(torch.zeros(2, env.num_actions))
+    assert dones[1] and extras["log"]["Metrics/physics_failures_total"] == 1.0
+    assert float(extras["log"]["Episode_Termination/physics_failure"]) == 1.0
+    assert bool(torch.isfinite(obs["policy"]).all()) and bool(torch.isfinite(rew).all())
+    obs, rew, _, _ = env.step(torch.zeros(2, env.num_actions))
+    assert bool(torch.isfinite(obs["policy"]).all()) and bool(torch.isfinite(rew).all())
+
+
+def test_play_like_config_starts_at_phase_zero_without_noise(clip):
+    env = make_env(
+        clip, "hybrid_fcs", events__enabled=False, command__fixed_start_phase=0.0, terminations__enabled=False
+    )
+    assert env.phase_s.tolist() == [0.0, 0.0]
+    np.testing.assert_allclose(env.sim.qpos[:, 7:].numpy(), np.tile(clip.joint_pos[0], (2, 1)), atol=1e-6)
+    obs = env.get_observations()["policy"]
+    assert torch.equal(obs[0], obs[1])  # no noise, same start
+
+
+def test_startup_randomisation(clip):
+    env = make_env(clip, "beyondmimic")
+    d = np.stack([m.body_ipos[1] for m in env.sim.models]) - env.sim.mj_model.body_ipos[1]
+    assert np.abs(d).max() <= 0.025 + 1e-7 and np.abs(d).max() > 0
+    mu = np.array([m.geom_friction[env.sim.idx.foot_geoms[0][0], 0] for m in env.sim.models])
+    assert ((mu >= 0.3) & (mu <= 1.6)).all()
+
+
+def test_bad_inputs(clip):
+    env = make_env(clip, "hybrid")
+    with pytest.raises(ValueError, match="shape"):
+        env.step(torch.zeros(2, 23))
+    a = torch.zeros(2, env.num_actions)
+    a[0, 5] = float("nan")
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(a)
+    names = list(clip.joint_names)
+    names[0], names[1] = names[1], names[0]
+    with pytest.raises(ValueError, match="joints do not match"):
+        MimicEnv(MimicEnvCfg(num_envs=1), clip=dataclasses.replace(clip, joint_names=tuple(names)))
+    with pytest.raises(ValueError, match="variant"):
+        MimicEnv(MimicEnvCfg(num_envs=1, variant="pd"), clip=clip)
+    with pytest.raises(ValueError, match="unknown body"):
+        MimicEnv(
+            MimicEnvCfg(
+                num_envs=1, rewards=dataclasses.replace(MimicEnvCfg().rewards, tracked_bodies=("Torso",))
+            ),
+            clip=clip,
+        )
+
+
+@pytest.mark.parametrize("variant", ["hybrid", "hybrid_fcs_rtc"])
+def test_standing_zero_action_controller_predicts_sim_grf(variant):
+    """Standing clip, zero action: the robot stands, F* matches the simulator's foot wrench (GRF
+    reward ~ 1), sum F*_z = m g, and the commanded centroidal acceleration is ~0."""
+    frames = 60
+    clip = clip_from_trajectory(
+        np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (frames, 1)),
+        np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1)),
+        np.tile(C.DEFAULT_JOINT_POS, (frames, 1)),
+        50.0,
+    )
+    env = make_env(clip, variant, num_envs=1, events__enabled=False, command__fixed_start_phase=0.0)
+    for _ in range(40):
+        _, _, dones, extras = env.step(torch.zeros(1, env.num_actions))
+        assert not dones.any()
+    assert abs(float(env.sim.qpos[0, 2]) - C.DEFAULT_BASE_HEIGHT) < 0.01
+    mg = float(env.sim.total_mass[0]) * C.GRAVITY
+    assert float(env.F_star[0, :, 2].sum()) == pytest.approx(mg, rel=1e-3)
+    np.testing.assert_allclose(env.F_star[0, :, :3].numpy(), env.sim.foot_wrench[0, :, :3].numpy(), atol=2.0)
+    assert float(extras["log"]["Reward/grf"]) > 0.9 * 0.15 * env.dt
+    assert float(env.xddot_cmd.abs().max()) < 0.05

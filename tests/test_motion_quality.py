@@ -1,0 +1,115 @@
+"""Quality gates: hand-made violations are caught; every built-in clip passes every gate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hybridmimic_rl.motion import quality as Q
+from hybridmimic_rl.motion.clip import load_clip
+from hybridmimic_rl.motion.library import BUILTIN_DURATIONS, BUILTIN_MOTIONS, motion_path
+from robots.t1.constants import DEFAULT_QPOS
+
+
+def _standing(T: int = 50) -> np.ndarray:
+    q = np.tile(DEFAULT_QPOS, (T, 1))
+    q[:, 2] += 0.00085  # home pose has the soles 0.85 mm below the floor
+    return q
+
+
+def _qpos(clip) -> np.ndarray:
+    return np.concatenate([clip.body_pos_w[:, 0], clip.body_quat_w[:, 0], clip.joint_pos], axis=1)
+
+
+def test_standing_passes_everything():
+    q = _standing()
+    res = Q.run_gates(q, 50.0, np.ones((50, 2)), duration=1.0)
+    assert all(g.passed for g in res), [str(g) for g in res]
+
+
+def test_joint_limit_violation_is_caught():
+    q = _standing()
+    q[10, 7 + 14] = -0.05  # left knee below its 0 lower limit
+    g = Q.gate_joint_limits(q)
+    assert not g.passed and g.value == pytest.approx(0.05)
+
+
+def test_joint_speed_violation_is_caught():
+    q = _standing()
+    q[25, 7 + 14] += 0.7  # knee jumps 0.7 rad for one frame: 17.5 rad/s > 14.7 rad/s
+    g = Q.gate_joint_speed(q, 50.0)
+    assert not g.passed and g.value == pytest.approx(17.5 / 14.7, rel=1e-6)
+
+
+def test_floor_penetration_is_caught():
+    q = _standing()
+    q[20:25, 2] -= 0.01
+    g = Q.gate_floor(Q.kinematics(q))
+    assert not g.passed and g.value == pytest.approx(0.01, abs=1e-4)
+
+
+def test_stance_slip_is_caught():
+    q = _standing()
+    q[:, 0] += np.linspace(0.0, 0.05, 50)  # whole robot drags 5 cm while both feet are in contact
+    g = Q.gate_slip(Q.kinematics(q), np.ones((50, 2)))
+    assert not g.passed and g.value == pytest.approx(0.05, abs=1e-4)
+
+
+def test_zmp_outside_support_is_caught():
+    T = 100
+    q = _standing(T)
+    t = np.arange(T) / 50.0
+    q[:, 1] = 0.1 * np.sin(2 * np.pi * 2.0 * t)  # 2 Hz lateral shaking: |ZMP - CoM| ~ z w^2 A ~ 0.9 m
+    g = Q.gate_zmp(Q.kinematics(q), np.ones((T, 2)), 50.0)
+    assert not g.passed and g.value < -0.3
+
+
+def test_zmp_of_a_static_pose_is_the_com():
+    com = np.tile([0.1, 0.02, 0.55], (30, 1))
+    p, force = Q.zmp_trajectory(com, 50.0)
+    np.testing.assert_allclose(p, com[:, :2])
+    np.testing.assert_allclose(force, 1.0)
+
+
+def test_support_polygon_distance_hand_case():
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
+    assert Q.signed_distance_inside(np.array([0.5, 0.5]), square) == pytest.approx(0.5)
+    assert Q.signed_distance_inside(np.array([1.2, 0.5]), square) == pytest.approx(-0.2)
+
+
+def test_alternation():
+    c = np.ones((40, 2))
+    c[5:10, 0] = 0
+    c[15:20, 1] = 0
+    c[25:30, 0] = 0
+    assert Q.gate_alternate(c).passed
+    c[32:36, 0] = 0
+    assert not Q.gate_alternate(c).passed
+
+
+@pytest.mark.parametrize("name", BUILTIN_MOTIONS)
+def test_builtin_clip_passes_gates(name):
+    clip = load_clip(motion_path(name))
+    assert clip.fps == 50.0
+    assert motion_path(name).stat().st_size < 800_000
+    res = Q.run_gates(_qpos(clip), clip.fps, clip.contact, duration=BUILTIN_DURATIONS[name], zmp=True,
+                      speed=True)
+    assert all(g.passed for g in res), "\n".join(str(g) for g in res)
+
+
+def test_kneel_touches_the_floor_with_the_right_knee():
+    clip = load_clip(motion_path("walk_to_kneel"))
+    kin = Q.kinematics(_qpos(clip))
+    shank = kin.geom_names.index("right_shank")
+    assert kin.geom_low[-1, shank] < Q.TOUCH_Z  # knee on the floor at the end
+    assert clip.contact[-1, 0] == 1.0  # left foot planted
+
+
+def test_run_and_jump_have_flight_phases():
+    for name in ("run_circle", "jump"):
+        clip = load_clip(motion_path(name))
+        flight = clip.contact.max(axis=1) == 0.0
+        assert flight.sum() >= 6, name
+        kin = Q.kinematics(_qpos(clip))
+        foot = [kin.geom_names.index(g) for g in ("left_foot", "right_foot")]
+        assert kin.geom_low[flight][:, foot].min() > 0.0  # both feet off the floor

@@ -1,0 +1,156 @@
+"""train.py glue on the real MimicEnv (mjc backend, 2 envs, tiny network): overrides, PPO, resume."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
+from hybridmimic_rl.rl.overrides import OverrideError
+from hybridmimic_rl.rl.train_cli import build_setup, run_training
+
+TASK = "T1-Walk-Hybrid"
+
+
+def make_sway_clip(path) -> str:
+    """A 3 s standing clip (arms and waist swaying), feet flat: a quick-to-track test reference."""
+    from hybridmimic_rl.motion import clip_from_trajectory, save_clip
+    from robots.t1 import constants as C
+
+    T, fps = 150, 50.0
+    t = np.arange(T) / fps
+    jp = np.tile(C.DEFAULT_JOINT_POS, (T, 1))
+    for j, a in (("Left_Shoulder_Pitch", 0.4), ("Right_Shoulder_Pitch", -0.4), ("Waist", 0.2)):
+        jp[:, C.JOINT_NAMES.index(j)] += a * np.sin(2 * np.pi * 0.5 * t)
+    rp = np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (T, 1))
+    rq = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    save_clip(clip_from_trajectory(rp, rq, jp, fps, meta={"name": "sway"}), path)
+    return str(path)
+
+
+def tiny_args(clip: str, log_root, task: str = TASK, iters: int = 2, extra: tuple[str, ...] = ()) -> list[str]:
+    return [f"task={task}", "num_envs=2", "device=cpu", "backend=mjc", f"max_iterations={iters}",
+            f"log_root={log_root}", f"env.command.motion={clip}", "num_steps_per_env=8",
+            "actor.hidden_dims=[32,32]", "critic.hidden_dims=[32,32]", "algorithm.num_mini_batches=2",
+            "algorithm.num_learning_epochs=1", *extra]
+
+
+def train_tiny(tmp_path, clip: str, **kw):
+    setup = build_setup(tiny_args(clip, tmp_path / "logs", **kw), cuda=False)
+    return run_training(setup, log_dir=tmp_path / "run")
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory) -> str:
+    return make_sway_clip(tmp_path_factory.mktemp("clip") / "sway.npz")
+
+
+@pytest.fixture(scope="module")
+def run2(tmp_path_factory, clip):
+    d = tmp_path_factory.mktemp("train")
+    return train_tiny(d, clip), d
+
+
+def test_two_ppo_iterations_on_hybrid_task(run2):
+    r, d = run2
+    assert r.status == "done" and r.current_learning_iteration == 2
+    assert [h["iteration"] for h in r.history] == [1, 2]
+    assert all(np.isfinite(h["loss_value"]) and np.isfinite(h["loss_surrogate"]) for h in r.history)
+    ck = load_checkpoint(d / "run" / "model_2.pt")
+    assert ck["infos"]["task_id"] == TASK and ck["infos"]["variant"] == "hybrid"
+    assert ck["infos"]["env_cfg"]["num_envs"] == 2 and ck["infos"]["env_cfg"]["backend"] == "mjc"
+    assert ck["infos"]["agent_cfg"]["actor"]["hidden_dims"] == [32, 32]
+    assert ck["infos"]["agent_cfg"]["obs_groups"] == {"actor": ["policy"], "critic": ["policy", "critic"]}
+    assert ck["infos"]["env_layout"]["num_actions"] == 54
+    # Asymmetric actor-critic with empirical normalisation: critic sees policy + privileged terms.
+    a_in = ck["actor_state_dict"]["mlp.0.weight"].shape[1]
+    c_in = ck["critic_state_dict"]["mlp.0.weight"].shape[1]
+    assert (a_in, c_in) == (4 * 98, 4 * 98 + 18)
+    assert int(ck["actor_state_dict"]["obs_normalizer.count"]) == 2 * 8 * 2
+    # TensorBoard event file with the reward terms (extras["log"]).
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ev = EventAccumulator(str(d / "run"))
+    ev.Reload()
+    tags = set(ev.Tags()["scalars"])
+    for term in ("anchor_pos", "body_pos", "grf", "contact_state", "torque_limit", "centroidal_acc_lin"):
+        assert f"Reward/{term}" in tags, sorted(tags)
+    assert "Loss/learning_rate" in tags and "Perf/total_fps" in tags
+
+
+def test_resume_continues_iteration_lr_and_normaliser(run2, tmp_path, clip):
+    r1, d = run2
+    path = d / "run" / "model_2.pt"
+    setup = build_setup(tiny_args(clip, tmp_path / "logs", iters=1, extra=(f"resume={path}",)), cuda=False)
+    from hybridmimic_rl.rl.runner import HybridRunner
+
+    orig_learn = HybridRunner.learn
+    seen = {}
+
+    def spy(self, n, init_at_random_ep_len=False):  # state right after loading, before training
+        seen["it"] = self.current_learning_iteration
+        seen["lr"] = self.alg.learning_rate
+        seen["mean"] = self.alg.actor.obs_normalizer._mean.clone()
+        seen["count"] = int(self.alg.actor.obs_normalizer.count)
+        return orig_learn(self, n, init_at_random_ep_len)
+
+    HybridRunner.learn = spy
+    try:
+        r2 = run_training(setup, log_dir=tmp_path / "run")
+    finally:
+        HybridRunner.learn = orig_learn
+    assert seen["it"] == 2 and seen["lr"] == r1.alg.learning_rate
+    torch.testing.assert_close(seen["mean"], r1.alg.actor.obs_normalizer._mean, rtol=0, atol=0)
+    assert seen["count"] == int(r1.alg.actor.obs_normalizer.count)
+    assert r2.history[0]["iteration"] == 3 and (tmp_path / "run" / "model_3.pt").is_file()
+
+
+def test_resume_from_other_variant_or_corrupt_file_fails_clearly(run2, tmp_path, clip):
+    _, d = run2
+    path = d / "run" / "model_2.pt"
+    setup = build_setup(tiny_args(clip, tmp_path, task="T1-Walk-BeyondMimic", extra=(f"resume={path}",)),
+                        cuda=False)
+    with pytest.raises(CheckpointError, match="variant 'hybrid'"):
+        run_training(setup, log_dir=tmp_path / "x")
+    setup = build_setup(tiny_args(clip, tmp_path, task="T1-Kick-Hybrid", extra=(f"resume={path}",)), cuda=False)
+    with pytest.raises(CheckpointError, match="trained on task 'T1-Walk-Hybrid'"):
+        run_training(setup, log_dir=tmp_path / "y")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    setup = build_setup(tiny_args(clip, tmp_path, extra=(f"resume={bad}",)), cuda=False)
+    with pytest.raises(CheckpointError, match="cannot be read"):
+        run_training(setup, log_dir=tmp_path / "z")
+
+
+@pytest.mark.parametrize(
+    ("arg", "match"),
+    [
+        ("algorithm.learning_rat=1e-3", "unknown override key 'algorithm.learning_rat'.*learning_rate"),
+        ("algorithm.learning_rate=fast", "algorithm.learning_rate='fast': expected a value of type float"),
+        ("num_envs=2.5", "env.num_envs='2.5': expected a value of type int"),
+        ("env.rewards.grf.weigth=1", "unknown override key 'env.rewards.grf.weigth'"),
+        ("env.observations.noise=maybe", "expected a value of type bool"),
+        ("max_iterations=ten", "max_iterations='ten': expected a value of type int"),
+        ("task=T1-Fly-Hybrid", "unknown task 'T1-Fly-Hybrid'"),
+        ("bogus", "not of the form key=value"),
+        ("algorithm=3", "names a config section"),
+    ],
+)
+def test_override_errors_name_the_key(arg, match):
+    with pytest.raises(OverrideError, match=match):
+        build_setup([arg] if arg.startswith("task=") else ["task=T1-Walk-Hybrid", arg], cuda=False)
+
+
+def test_overrides_are_typed_and_cpu_profile_applies():
+    s = build_setup(["task=T1-Kick-Hybrid", "algorithm.learning_rate=3e-4", "env.rewards.grf.weight=0.2",
+                     "actor.hidden_dims=[64,64]", "seed=7", "save_interval=5"], cuda=False)
+    assert s.agent_cfg.algorithm.learning_rate == 3e-4 and s.env_cfg.rewards.grf.weight == 0.2
+    assert s.agent_cfg.actor.hidden_dims == (64, 64) and s.agent_cfg.critic.hidden_dims == (256, 128, 128)
+    assert s.env_cfg.seed == 7 and s.agent_cfg.save_interval == 5
+    assert s.env_cfg.backend == "mjc" and s.env_cfg.num_envs == 64 and s.opts.device == "cpu"
+    assert s.agent_cfg.algorithm.num_mini_batches == 1
+    g = build_setup([], cuda=True)  # on a GPU machine: the task's own sizes on cuda + warp
+    assert g.opts.task == "T1-Kick-Hybrid" and g.env_cfg.backend == "warp" and g.env_cfg.device == "cuda"
+    assert g.env_cfg.num_envs == 8192 and g.agent_cfg.actor.hidden_dims == (1024, 512, 256, 256)
+    assert build_setup([], cuda=False).opts.task == "T1-Walk-Hybrid"
