@@ -45,7 +45,10 @@ def test_deploy_obs_and_action_match_the_env(bundle):
     meta = load_metadata(meta_path)
     env = r.env
     s = env.sim
-    ref = {"joint_pos": env.ref.joint_pos[0].double().numpy(), "joint_vel": env.ref.joint_vel[0].double().numpy()}
+    ref = {
+        "joint_pos": env.ref.joint_pos[0].double().numpy(),
+        "joint_vel": env.ref.joint_vel[0].double().numpy(),
+    }
     frame = observation_frame(meta, ref, s.qpos[0].double().numpy(), s.qvel[0].double().numpy())
     from hybridmimic_rl.envs import observations as O
 

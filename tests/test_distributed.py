@@ -85,11 +85,20 @@ def _train_worker(out: Path, clip: str) -> None:
     from hybridmimic_rl.rl.train_cli import build_setup, run_training
 
     rank = int(os.environ["RANK"])
-    setup = build_setup(tiny_args(clip, out / "logs", extra=("distributed=true", "dist_backend=gloo")), cuda=False)
+    setup = build_setup(
+        tiny_args(clip, out / "logs", extra=("distributed=true", "dist_backend=gloo")), cuda=False
+    )
     r = run_training(setup, log_dir=out / "run")
-    torch.save({"actor": r.alg.actor.state_dict(), "critic": r.alg.critic.state_dict(),
-                "iteration": r.current_learning_iteration, "saved": r.last_saved is not None,
-                "obs_first": float(r.env.get_observations()["critic"][0, 3])}, out / f"rank{rank}.pt")
+    torch.save(
+        {
+            "actor": r.alg.actor.state_dict(),
+            "critic": r.alg.critic.state_dict(),
+            "iteration": r.current_learning_iteration,
+            "saved": r.last_saved is not None,
+            "obs_first": float(r.env.get_observations()["critic"][0, 3]),
+        },
+        out / f"rank{rank}.pt",
+    )
     from hybridmimic_rl.rl.distributed import shutdown_distributed
 
     shutdown_distributed()

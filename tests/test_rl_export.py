@@ -73,12 +73,22 @@ def test_metadata_round_trip(exported):
         assert layout["actions"][name]["start"] == i and layout["actions"][name]["stop"] == i + d
         i += d
     assert i == meta["action"]["dim"] == layout["num_actions"]
-    np.testing.assert_allclose(meta["action"]["joint_pos_scale"], layout["actions"]["q_cmd"]["scale"], rtol=1e-6)
     np.testing.assert_allclose(
-        meta["action"]["u_ref_scale"] * np.array(meta["torque_limit"]), layout["actions"]["u_ref"]["scale"], rtol=1e-6
+        meta["action"]["joint_pos_scale"], layout["actions"]["q_cmd"]["scale"], rtol=1e-6
+    )
+    np.testing.assert_allclose(
+        meta["action"]["u_ref_scale"] * np.array(meta["torque_limit"]),
+        layout["actions"]["u_ref"]["scale"],
+        rtol=1e-6,
     )
     c = meta["controller"]
-    assert (c["K_vel_lin"], c["K_vel_ang"], c["K_tau"], c["K_lin"], c["K_ang"]) == (5.0, 10.0, 100.0, 1e-3, 0.02)
+    assert (c["K_vel_lin"], c["K_vel_ang"], c["K_tau"], c["K_lin"], c["K_ang"]) == (
+        5.0,
+        10.0,
+        100.0,
+        1e-3,
+        0.02,
+    )
     assert c["use_rtc"] and not c["fcs"]
 
 

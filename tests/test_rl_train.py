@@ -29,11 +29,24 @@ def make_sway_clip(path) -> str:
     return str(path)
 
 
-def tiny_args(clip: str, log_root, task: str = TASK, iters: int = 2, extra: tuple[str, ...] = ()) -> list[str]:
-    return [f"task={task}", "num_envs=2", "device=cpu", "backend=mjc", f"max_iterations={iters}",
-            f"log_root={log_root}", f"env.command.motion={clip}", "num_steps_per_env=8",
-            "actor.hidden_dims=[32,32]", "critic.hidden_dims=[32,32]", "algorithm.num_mini_batches=2",
-            "algorithm.num_learning_epochs=1", *extra]
+def tiny_args(
+    clip: str, log_root, task: str = TASK, iters: int = 2, extra: tuple[str, ...] = ()
+) -> list[str]:
+    return [
+        f"task={task}",
+        "num_envs=2",
+        "device=cpu",
+        "backend=mjc",
+        f"max_iterations={iters}",
+        f"log_root={log_root}",
+        f"env.command.motion={clip}",
+        "num_steps_per_env=8",
+        "actor.hidden_dims=[32,32]",
+        "critic.hidden_dims=[32,32]",
+        "algorithm.num_mini_batches=2",
+        "algorithm.num_learning_epochs=1",
+        *extra,
+    ]
 
 
 def train_tiny(tmp_path, clip: str, **kw):
@@ -76,7 +89,13 @@ def test_two_ppo_iterations_on_hybrid_task(run2):
     tags = set(ev.Tags()["scalars"])
     for term in ("anchor_pos", "body_pos", "grf", "contact_state", "torque_limit", "centroidal_acc_lin"):
         assert f"Reward/{term}" in tags, sorted(tags)
-    assert "Loss/learning_rate" in tags and "Perf/total_fps" in tags
+    assert "Loss/learning_rate" in tags and "Perf/total_fps" in tags and "Train/mean_step_reward" in tags
+    # The progress line's step reward is the rollout's mean reward per env step (sum of the terms).
+    step_rew = [s.value for s in ev.Scalars("Train/mean_step_reward")]
+    terms = [k for k in tags if k.startswith("Reward/")]
+    per_it = [sum(ev.Scalars(k)[i].value for k in terms) for i in range(2)]
+    np.testing.assert_allclose(step_rew, [h["mean_step_reward"] for h in r.history], rtol=1e-6)
+    np.testing.assert_allclose(step_rew, per_it, rtol=1e-4, atol=1e-6)  # = the sum of the reward terms
 
 
 def test_resume_continues_iteration_lr_and_normaliser(run2, tmp_path, clip):
@@ -109,11 +128,14 @@ def test_resume_continues_iteration_lr_and_normaliser(run2, tmp_path, clip):
 def test_resume_from_other_variant_or_corrupt_file_fails_clearly(run2, tmp_path, clip):
     _, d = run2
     path = d / "run" / "model_2.pt"
-    setup = build_setup(tiny_args(clip, tmp_path, task="T1-Walk-BeyondMimic", extra=(f"resume={path}",)),
-                        cuda=False)
+    setup = build_setup(
+        tiny_args(clip, tmp_path, task="T1-Walk-BeyondMimic", extra=(f"resume={path}",)), cuda=False
+    )
     with pytest.raises(CheckpointError, match="variant 'hybrid'"):
         run_training(setup, log_dir=tmp_path / "x")
-    setup = build_setup(tiny_args(clip, tmp_path, task="T1-Kick-Hybrid", extra=(f"resume={path}",)), cuda=False)
+    setup = build_setup(
+        tiny_args(clip, tmp_path, task="T1-Kick-Hybrid", extra=(f"resume={path}",)), cuda=False
+    )
     with pytest.raises(CheckpointError, match="trained on task 'T1-Walk-Hybrid'"):
         run_training(setup, log_dir=tmp_path / "y")
     bad = tmp_path / "bad.pt"
@@ -143,8 +165,17 @@ def test_override_errors_name_the_key(arg, match):
 
 
 def test_overrides_are_typed_and_cpu_profile_applies():
-    s = build_setup(["task=T1-Kick-Hybrid", "algorithm.learning_rate=3e-4", "env.rewards.grf.weight=0.2",
-                     "actor.hidden_dims=[64,64]", "seed=7", "save_interval=5"], cuda=False)
+    s = build_setup(
+        [
+            "task=T1-Kick-Hybrid",
+            "algorithm.learning_rate=3e-4",
+            "env.rewards.grf.weight=0.2",
+            "actor.hidden_dims=[64,64]",
+            "seed=7",
+            "save_interval=5",
+        ],
+        cuda=False,
+    )
     assert s.agent_cfg.algorithm.learning_rate == 3e-4 and s.env_cfg.rewards.grf.weight == 0.2
     assert s.agent_cfg.actor.hidden_dims == (64, 64) and s.agent_cfg.critic.hidden_dims == (256, 128, 128)
     assert s.env_cfg.seed == 7 and s.agent_cfg.save_interval == 5
@@ -154,3 +185,41 @@ def test_overrides_are_typed_and_cpu_profile_applies():
     assert g.opts.task == "T1-Kick-Hybrid" and g.env_cfg.backend == "warp" and g.env_cfg.device == "cuda"
     assert g.env_cfg.num_envs == 8192 and g.agent_cfg.actor.hidden_dims == (1024, 512, 256, 256)
     assert build_setup([], cuda=False).opts.task == "T1-Walk-Hybrid"
+
+
+def test_ctrl_c_on_train_py_leaves_a_complete_checkpoint(tmp_path, clip):
+    """SIGINT to a real ``python train.py`` run: checkpoint of the last iteration, no temp file, rc 0."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    args = tiny_args(clip, tmp_path / "logs", iters=100000, extra=("run_name=sigint",))
+    proc = subprocess.Popen(
+        [sys.executable, str(root / "train.py"), *args],
+        cwd=root,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    lines, t0 = [], time.time()
+    while time.time() - t0 < 240:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if line.startswith("[train] it     2/") or (not line and proc.poll() is not None):
+            break
+    if proc.poll() is not None:
+        pytest.fail("train.py exited early:\n" + "".join(lines))
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=240)
+    out = "".join(lines) + out
+    assert proc.returncode == 0, out
+    assert "[train] interrupted: last checkpoint" in out, out
+    run_dirs = list((tmp_path / "logs").glob("*/*_sigint"))
+    assert len(run_dirs) == 1, out
+    ckpts = sorted(run_dirs[0].glob("model_*.pt"))
+    assert ckpts and not list(run_dirs[0].glob("*.tmp")), out
+    ck = load_checkpoint(ckpts[-1])
+    assert ck["iter"] >= 2 and ck["infos"]["task_id"] == TASK

@@ -27,22 +27,48 @@ def test_play_writes_rrd_with_all_entities(ckpt, tmp_path):
     assert res["task"] == "T1-Walk-Hybrid-Play" and res["steps"] == 12 and out.is_file()
     assert np.isfinite(res["mean_reward"]) and np.isfinite(res["mean_base_pos_error"])
     paths = V.recorded_entity_paths(out)
-    expected = {"/world/robot/Trunk", "/world/robot/Trunk/geom_0", "/world/robot/skeleton",
-                "/world/reference/Trunk", "/world/reference/left_foot_link/geom_0", "/world/reference/skeleton",
-                "/world/base_traj", "/world/ref_traj"}
+    expected = {
+        "/world/robot/Trunk",
+        "/world/robot/Trunk/geom_0",
+        "/world/robot/skeleton",
+        "/world/reference/Trunk",
+        "/world/reference/left_foot_link/geom_0",
+        "/world/reference/skeleton",
+        "/world/base_traj",
+        "/world/ref_traj",
+    }
     expected |= {f"/world/robot/{b}" for b in C.BODY_NAMES}
     for f in ("left", "right"):
-        expected |= {f"/plots/grf/{f}/sim", f"/plots/grf/{f}/F_star", f"/plots/contact/{f}/sigmoid_w",
-                     f"/plots/contact/{f}/sim", f"/plots/knee/{f}/u_ff", f"/plots/knee/{f}/u_ref",
-                     f"/plots/knee/{f}/u"}
+        expected |= {
+            f"/plots/grf/{f}/sim",
+            f"/plots/grf/{f}/F_star",
+            f"/plots/contact/{f}/sigmoid_w",
+            f"/plots/contact/{f}/sim",
+            f"/plots/knee/{f}/u_ff",
+            f"/plots/knee/{f}/u_ref",
+            f"/plots/knee/{f}/u",
+        }
     expected |= {f"/plots/base/{ax}/{k}" for ax in "xyz" for k in ("sim", "ref")}
     missing = expected - paths
     assert not missing, sorted(missing)
 
 
 def test_play_cli_rejects_foreign_task(ckpt, tmp_path, capsys):
-    assert play_main(["--checkpoint", str(ckpt), "--task", "T1-Walk-BeyondMimic-Play",
-                      "--out", str(tmp_path / "x.rrd"), "--steps", "2"]) == 2
+    assert (
+        play_main(
+            [
+                "--checkpoint",
+                str(ckpt),
+                "--task",
+                "T1-Walk-BeyondMimic-Play",
+                "--out",
+                str(tmp_path / "x.rrd"),
+                "--steps",
+                "2",
+            ]
+        )
+        == 2
+    )
     assert "variant 'hybrid'" in capsys.readouterr().out
     with pytest.raises(CheckpointError, match="not found"):
         run_play(str(tmp_path / "nope.pt"), steps=1, out=str(tmp_path / "y.rrd"))
@@ -54,7 +80,8 @@ def test_capsule_geometry_matches_mujoco_convention(tmp_path):
 
     m = mujoco.MjModel.from_xml_string(
         "<mujoco><worldbody><body name='b'><freejoint/>"
-        "<geom type='capsule' size='0.05 0.2' pos='0 0 0.3' euler='0 90 0'/></body></worldbody></mujoco>")
+        "<geom type='capsule' size='0.05 0.2' pos='0 0 0.3' euler='0 90 0'/></body></worldbody></mujoco>"
+    )
     (g,) = V.geoms_from_model(m)
     assert g.kind == "capsule" and g.size[:2] == pytest.approx((0.05, 0.2))
     rec = rr.RecordingStream("t")
@@ -63,7 +90,9 @@ def test_capsule_geometry_matches_mujoco_convention(tmp_path):
     rec.flush()
     from rerun.chunk import RrdReader
 
-    (chunk,) = [c for c in RrdReader(str(tmp_path / "c.rrd")).stream() if c.entity_path == "/world/robot/b/geom_0"]
+    (chunk,) = [
+        c for c in RrdReader(str(tmp_path / "c.rrd")).stream() if c.entity_path == "/world/robot/b/geom_0"
+    ]
     batch = chunk.to_record_batch()
     start = np.array(batch.column("Capsules3D:translations").to_pylist()[0][0])
     np.testing.assert_allclose(start, [-0.2, 0.0, 0.3], atol=1e-6)  # euler y 90: the axis lies along world x

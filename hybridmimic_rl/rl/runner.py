@@ -115,10 +115,12 @@ class HybridRunner(OnPolicyRunner):
         old_handlers = self._install_signal_handlers()
         start_it = self.current_learning_iteration
         total_it = start_it + num_learning_iterations
+        self._session_time = 0.0  # wall time of this call's iterations (ETA; tot_time spans resumes)
         status = "done"
         try:
             for it in range(start_it, total_it):
                 t0 = time.time()
+                step_rew, n_steps = 0.0, 0
                 with torch.inference_mode():
                     for _ in range(self.cfg["num_steps_per_env"]):
                         actions = self.alg.act(obs)
@@ -129,6 +131,7 @@ class HybridRunner(OnPolicyRunner):
                         dones = dones.to(self.device)
                         self.alg.process_env_step(obs, rewards, dones, extras)
                         self.logger.process_env_step(rewards, dones, extras, None)
+                        step_rew, n_steps = step_rew + rewards.mean(), n_steps + 1
                         if self._stop_requested and not self.is_distributed:
                             break
                     if self._stop_agreed():
@@ -141,7 +144,15 @@ class HybridRunner(OnPolicyRunner):
                 loss_dict = self.alg.update()
                 learn_time = time.time() - t1
                 self.current_learning_iteration = it + 1
-                self._log(it, start_it, total_it, collect_time, learn_time, loss_dict)
+                self._log(
+                    it,
+                    start_it,
+                    total_it,
+                    collect_time,
+                    learn_time,
+                    loss_dict,
+                    float(step_rew / max(n_steps, 1)),
+                )
                 if self._stop_agreed():
                     status = "interrupted"
                     break
@@ -156,7 +167,7 @@ class HybridRunner(OnPolicyRunner):
             self.logger.stop_logging_writer()
         return status
 
-    def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict) -> None:
+    def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float) -> None:
         sink = contextlib.nullcontext() if self.print_block else contextlib.redirect_stdout(io.StringIO())
         with sink:
             self.logger.log(
@@ -173,16 +184,20 @@ class HybridRunner(OnPolicyRunner):
         if not self.is_main:
             return
         lg = self.logger
+        if lg.writer is not None:  # mean reward per env step of this rollout (not biased by episode length)
+            lg.writer.add_scalar("Train/mean_step_reward", step_reward, it)
         rew = statistics.mean(lg.rewbuffer) if lg.rewbuffer else float("nan")
         eplen = statistics.mean(lg.lenbuffer) if lg.lenbuffer else float("nan")
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
         sps = steps / max(collect_time + learn_time, 1e-9)
         done = it + 1 - start_it
-        elapsed = lg.tot_time if lg.writer is not None else collect_time + learn_time
+        self._session_time += collect_time + learn_time
+        elapsed = self._session_time
         eta = elapsed / max(done, 1) * (total_it - it - 1)
         row = {
             "iteration": it + 1,
             "mean_reward": rew,
+            "mean_step_reward": step_reward,
             "mean_episode_length": eplen,
             "steps_per_s": sps,
             "learning_rate": self.alg.learning_rate,
@@ -190,7 +205,8 @@ class HybridRunner(OnPolicyRunner):
         }
         self.history.append(row)
         print(
-            f"[train] it {it + 1:>5}/{total_it} | reward {rew:8.3f} | ep_len {eplen:6.1f} | "
+            f"[train] it {it + 1:>5}/{total_it} | step reward {step_reward:7.4f} | "
+            f"episode return {rew:8.3f} | ep_len {eplen:6.1f} | "
             f"{sps:7.0f} steps/s | lr {self.alg.learning_rate:.1e} | "
             f"ETA {datetime.timedelta(seconds=int(eta))}",
             flush=True,

@@ -92,7 +92,11 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     if not opts.task:
         opts.task = DEFAULT_GPU_TASK if cuda else DEFAULT_CPU_TASK
     if opts.task not in tasks.list_tasks():
-        raise OverrideError(f"unknown task {opts.task!r}; registered tasks: {', '.join(tasks.list_tasks())}")
+        import difflib
+
+        close = difflib.get_close_matches(opts.task, tasks.list_tasks(), n=4, cutoff=0.5)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise OverrideError(f"unknown task {opts.task!r}{hint} (`python -m tasks` lists all)")
     env_cfg, agent_cfg = tasks.get_cfgs(opts.task)
     if not opts.device:
         opts.device = "cuda" if cuda else "cpu"
