@@ -96,6 +96,13 @@ def test_two_ppo_iterations_on_hybrid_task(run2):
     per_it = [sum(ev.Scalars(k)[i].value for k in terms) for i in range(2)]
     np.testing.assert_allclose(step_rew, [h["mean_step_reward"] for h in r.history], rtol=1e-6)
     np.testing.assert_allclose(step_rew, per_it, rtol=1e-4, atol=1e-6)  # = the sum of the reward terms
+    # "tracking" = the rollout's mean per-step sum of the six BeyondMimic tracking terms.
+    from hybridmimic_rl.rl.runner import TRACKING_TERMS
+
+    track = [sum(ev.Scalars(f"Reward/{k}")[i].value for k in TRACKING_TERMS) for i in range(2)]
+    np.testing.assert_allclose(track, [h["tracking_per_step"] for h in r.history], rtol=1e-4, atol=1e-7)
+    assert "Train/tracking_per_step" in tags and "Train/falls_per_1k_steps" in tags
+    assert all(0.0 <= h["falls_per_1k_steps"] <= 1000.0 for h in r.history)
 
 
 def test_resume_continues_iteration_lr_and_normaliser(run2, tmp_path, clip):
@@ -181,9 +188,16 @@ def test_overrides_are_typed_and_cpu_profile_applies():
     assert s.env_cfg.seed == 7 and s.agent_cfg.save_interval == 5
     assert s.env_cfg.backend == "mjc" and s.env_cfg.num_envs == 64 and s.opts.device == "cpu"
     assert s.agent_cfg.algorithm.num_mini_batches == 1
+    assert s.agent_cfg.actor.distribution_cfg.init_std == 0.3 and s.agent_cfg.algorithm.schedule == "fixed"
+    assert s.agent_cfg.max_iterations == 100  # the profile's; the user's learning rate wins over it
+    d = build_setup(["max_iterations=3", "algorithm.schedule=adaptive"], cuda=False)
+    assert d.agent_cfg.max_iterations == 3 and "max_iterations" not in d.applied
+    assert d.agent_cfg.algorithm.schedule == "adaptive" and d.agent_cfg.algorithm.learning_rate == 5e-4
     g = build_setup([], cuda=True)  # on a GPU machine: the task's own sizes on cuda + warp
     assert g.opts.task == "T1-Kick-Hybrid" and g.env_cfg.backend == "warp" and g.env_cfg.device == "cuda"
     assert g.env_cfg.num_envs == 8192 and g.agent_cfg.actor.hidden_dims == (1024, 512, 256, 256)
+    assert g.agent_cfg.actor.distribution_cfg.init_std == 1.0 and g.agent_cfg.algorithm.schedule == "adaptive"
+    assert g.agent_cfg.algorithm.learning_rate == 1e-3 and g.agent_cfg.max_iterations == 15000
     assert build_setup([], cuda=False).opts.task == "T1-Walk-Hybrid"
 
 

@@ -31,6 +31,28 @@ from rsl_rl.utils import check_nan
 from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
 
+# BeyondMimic's six tracking terms (Table II): their per-step sum is the progress line's "tracking".
+TRACKING_TERMS: tuple[str, ...] = (
+    "anchor_pos",
+    "anchor_ori",
+    "body_pos",
+    "body_ori",
+    "body_lin_vel",
+    "body_ang_vel",
+)
+
+
+def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
+    """One env step's mean tracking reward (the sum of the ``Reward/<TRACKING_TERMS>`` means the env
+    logs) and its number of early terminations (dones that are not time-outs), kept on the device."""
+    log = extras.get("log", {})
+    track = sum(log[f"Reward/{k}"] for k in TRACKING_TERMS if f"Reward/{k}" in log)
+    early = dones.bool()
+    time_outs = extras.get("time_outs")
+    if time_outs is not None:
+        early = early & ~time_outs.to(dones.device).bool()
+    return track, early.sum()
+
 
 class HybridRunner(OnPolicyRunner):
     def __init__(
@@ -121,6 +143,7 @@ class HybridRunner(OnPolicyRunner):
             for it in range(start_it, total_it):
                 t0 = time.time()
                 step_rew, n_steps = 0.0, 0
+                track, falls = 0.0, 0.0  # tracking reward summed over steps; early terminations
                 with torch.inference_mode():
                     for _ in range(self.cfg["num_steps_per_env"]):
                         actions = self.alg.act(obs)
@@ -132,6 +155,8 @@ class HybridRunner(OnPolicyRunner):
                         self.alg.process_env_step(obs, rewards, dones, extras)
                         self.logger.process_env_step(rewards, dones, extras, None)
                         step_rew, n_steps = step_rew + rewards.mean(), n_steps + 1
+                        d_track, d_falls = tracking_and_falls(extras, dones)
+                        track, falls = track + d_track, falls + d_falls
                         if self._stop_requested and not self.is_distributed:
                             break
                     if self._stop_agreed():
@@ -152,6 +177,8 @@ class HybridRunner(OnPolicyRunner):
                     learn_time,
                     loss_dict,
                     float(step_rew / max(n_steps, 1)),
+                    float(track / max(n_steps, 1)),
+                    float(falls) / max(n_steps * self.env.num_envs, 1) * 1000.0,
                 )
                 if self._stop_agreed():
                     status = "interrupted"
@@ -167,7 +194,21 @@ class HybridRunner(OnPolicyRunner):
             self.logger.stop_logging_writer()
         return status
 
-    def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float) -> None:
+    def _log(
+        self,
+        it,
+        start_it,
+        total_it,
+        collect_time,
+        learn_time,
+        loss_dict,
+        step_reward: float,
+        tracking: float = float("nan"),
+        falls_per_1k: float = float("nan"),
+    ) -> None:
+        """Log to rsl-rl's writer and print one line; ``tracking``: mean per-step sum of the tracking
+        terms; ``falls_per_1k``: early terminations per 1000 env steps of the rollout (unbiased by
+        episode length, unlike the mean length of finished episodes)."""
         sink = contextlib.nullcontext() if self.print_block else contextlib.redirect_stdout(io.StringIO())
         with sink:
             self.logger.log(
@@ -186,6 +227,8 @@ class HybridRunner(OnPolicyRunner):
         lg = self.logger
         if lg.writer is not None:  # mean reward per env step of this rollout (not biased by episode length)
             lg.writer.add_scalar("Train/mean_step_reward", step_reward, it)
+            lg.writer.add_scalar("Train/tracking_per_step", tracking, it)
+            lg.writer.add_scalar("Train/falls_per_1k_steps", falls_per_1k, it)
         rew = statistics.mean(lg.rewbuffer) if lg.rewbuffer else float("nan")
         eplen = statistics.mean(lg.lenbuffer) if lg.lenbuffer else float("nan")
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
@@ -198,6 +241,9 @@ class HybridRunner(OnPolicyRunner):
             "iteration": it + 1,
             "mean_reward": rew,
             "mean_step_reward": step_reward,
+            "tracking_per_step": tracking,
+            "falls_per_1k_steps": falls_per_1k,
+            "action_std": float(self.alg.get_policy().output_std.mean()),
             "mean_episode_length": eplen,
             "steps_per_s": sps,
             "learning_rate": self.alg.learning_rate,
@@ -206,6 +252,7 @@ class HybridRunner(OnPolicyRunner):
         self.history.append(row)
         print(
             f"[train] it {it + 1:>5}/{total_it} | step reward {step_reward:7.4f} | "
+            f"tracking {tracking:6.4f} | falls/1k {falls_per_1k:5.1f} | "
             f"episode return {rew:8.3f} | ep_len {eplen:6.1f} | "
             f"{sps:7.0f} steps/s | lr {self.alg.learning_rate:.1e} | "
             f"ETA {datetime.timedelta(seconds=int(eta))}",

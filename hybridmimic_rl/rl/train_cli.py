@@ -7,9 +7,9 @@ agent (runner/PPO) config, e.g. ``algorithm.learning_rate=3e-4``, ``actor.hidden
 or ``num_steps_per_env=32``.  Types come from the config dataclasses.
 
 Defaults: with CUDA, ``device=cuda backend=warp`` and the task's own sizes; without CUDA a
-CPU profile (:data:`CPU_PROFILE`: mjc backend, 64 envs, a [256,128,128] network, one minibatch) on the
-task ``T1-Walk-Hybrid`` unless given — each profile entry is only applied where the user did not
-set that key.
+CPU profile (:data:`CPU_PROFILE`: mjc backend, 64 envs, a [256,128,128] network, one minibatch,
+action std 0.3, a fixed 5e-4 learning rate, 100 iterations) on the task ``T1-Walk-Hybrid`` unless
+given — each profile entry is only applied where the user did not set that key.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, parse_valu
 DEFAULT_GPU_TASK = "T1-Kick-Hybrid"
 DEFAULT_CPU_TASK = "T1-Walk-Hybrid"
 # Applied on CPU-only machines to keys the user did not set (the task config's sizes are GPU sizes).
+# Chosen by measured 40-iteration trials on 2 cores (docs/USAGE.md, "How much it learns on a CPU").
 CPU_PROFILE: dict[str, str] = {
     "env.backend": "mjc",
     "env.device": "cpu",
@@ -39,6 +40,14 @@ CPU_PROFILE: dict[str, str] = {
     # One minibatch of 64 x 24 = 1536 samples: with 4 minibatches of 384 the noisy small-batch steps
     # drive the adaptive learning rate to its 1e-5 floor (measured: 1e-5 vs 3e-4 after 40 iterations).
     "algorithm.num_mini_batches": "1",
+    # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
+    # torque-limit penalties of the noise dominate the reward and tracking stays flat.
+    "actor.distribution_cfg.init_std": "0.3",
+    # A fixed 5e-4 step: the adaptive schedule sat at 1.3e-4 to 2e-4 and learned more slowly.
+    "algorithm.schedule": "fixed",
+    "algorithm.learning_rate": "5e-4",
+    # The default run ends by itself in about 5 minutes (~150 k env steps at ~500 steps/s).
+    "max_iterations": "100",
 }
 _SHORTCUTS = {"num_envs": "env.num_envs", "backend": "env.backend", "seed": "env.seed"}
 
@@ -109,6 +118,8 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     for key, text in profile.items():
         sect, _, sub = key.partition(".")
         if (sect == "env" and sub in env_kv) or (sect != "env" and key in agent_kv):
+            continue
+        if key == "max_iterations" and opts.max_iterations is not None:
             continue
         tgt = env_cfg if sect == "env" else agent_cfg
         applied[key] = set_by_path(tgt, sub if sect == "env" else key, text, key)
