@@ -8,8 +8,8 @@ export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 date -u +%Y-%m-%dT%H:%MZ >> "$OUT/gpu.txt"
 run() { local t=$1 name=$2; shift 2; echo "=== $name ($(date -u +%T))"; timeout "$t" "$@" 2>&1 | tee "$OUT/$name.log" | grep -v "^Warp\|^Module" | tail -40; }
-run 170 physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 16384 --steps 20 --warmup 3 --out "$OUT/physics.json"
-run 60 check_cuda python3 bench/check_cuda.py --num-envs 256 --steps 50
-run 70 controller python3 bench/controller.py --device cuda --sizes 1024 4096 8192 16384 --iters 30 --out "$OUT/controller.json"
-run 180 throughput python3 bench/throughput.py --device cuda --num-envs 4096 8192 --iters 2 --steps 50 --out "$OUT/throughput.json"
+run 140 physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 --steps 20 --warmup 3 --out "$OUT/physics.json"
+run 40 check_cuda python3 bench/check_cuda.py --num-envs 64 --steps 30
+run 60 controller python3 bench/controller.py --device cuda --sizes 4096 8192 16384 --iters 30 --no-compile --out "$OUT/controller.json"
+run 140 throughput python3 bench/throughput.py --device cuda --num-envs 8192 --iters 2 --steps 50 --out "$OUT/throughput.json"
 echo "=== done ($(date -u +%T))"

@@ -188,11 +188,10 @@ def test_overrides_are_typed_and_cpu_profile_applies():
     assert s.env_cfg.seed == 7 and s.agent_cfg.save_interval == 5
     assert s.env_cfg.backend == "mjc" and s.env_cfg.num_envs == 64 and s.opts.device == "cpu"
     assert s.agent_cfg.algorithm.num_mini_batches == 1
-    assert s.agent_cfg.actor.distribution_cfg.init_std == 0.3 and s.agent_cfg.algorithm.schedule == "fixed"
-    assert s.agent_cfg.max_iterations == 100  # the profile's; the user's learning rate wins over it
-    d = build_setup(["max_iterations=3", "algorithm.schedule=adaptive"], cuda=False)
+    assert s.agent_cfg.actor.distribution_cfg.init_std == 0.3 and s.agent_cfg.max_iterations == 100
+    d = build_setup(["max_iterations=3", "actor.distribution_cfg.init_std=1.0"], cuda=False)  # user wins
     assert d.agent_cfg.max_iterations == 3 and "max_iterations" not in d.applied
-    assert d.agent_cfg.algorithm.schedule == "adaptive" and d.agent_cfg.algorithm.learning_rate == 5e-4
+    assert d.agent_cfg.actor.distribution_cfg.init_std == 1.0 and d.env_cfg.num_envs == 64
     g = build_setup([], cuda=True)  # on a GPU machine: the task's own sizes on cuda + warp
     assert g.opts.task == "T1-Kick-Hybrid" and g.env_cfg.backend == "warp" and g.env_cfg.device == "cuda"
     assert g.env_cfg.num_envs == 8192 and g.agent_cfg.actor.hidden_dims == (1024, 512, 256, 256)

@@ -10,6 +10,8 @@ logger with every ``extras["log"]`` term — is rsl-rl's):
 * SIGINT / SIGTERM request a stop: the run finishes the current env step, saves a checkpoint of
   the last completed iteration and returns (a second Ctrl-C raises ``KeyboardInterrupt``).
 * ``_configure_multi_gpu`` accepts CPU ranks with ``gloo`` (:mod:`hybridmimic_rl.rl.distributed`).
+* One progress line per iteration: step reward, ``tracking`` (the per-step sum of the six tracking
+  terms) and ``falls/1k`` (early terminations per 1000 env steps), also in TensorBoard ``Train/*``.
 """
 
 from __future__ import annotations

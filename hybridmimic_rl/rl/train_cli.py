@@ -8,7 +8,7 @@ or ``num_steps_per_env=32``.  Types come from the config dataclasses.
 
 Defaults: with CUDA, ``device=cuda backend=warp`` and the task's own sizes; without CUDA a
 CPU profile (:data:`CPU_PROFILE`: mjc backend, 64 envs, a [256,128,128] network, one minibatch,
-action std 0.3, a fixed 5e-4 learning rate, 100 iterations) on the task ``T1-Walk-Hybrid`` unless
+initial action std 0.3, 100 iterations) on the task ``T1-Walk-Hybrid`` unless
 given — each profile entry is only applied where the user did not set that key.
 """
 
@@ -30,7 +30,8 @@ from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, parse_valu
 DEFAULT_GPU_TASK = "T1-Kick-Hybrid"
 DEFAULT_CPU_TASK = "T1-Walk-Hybrid"
 # Applied on CPU-only machines to keys the user did not set (the task config's sizes are GPU sizes).
-# Chosen by measured 40-iteration trials on 2 cores (docs/USAGE.md, "How much it learns on a CPU").
+# Chosen from measured 30-100-iteration trials on 2 cores (docs/USAGE.md, "How much it learns on a
+# CPU"); none of them, this one included, beats a frozen policy by more than the noise in 5 minutes.
 CPU_PROFILE: dict[str, str] = {
     "env.backend": "mjc",
     "env.device": "cpu",
@@ -41,11 +42,8 @@ CPU_PROFILE: dict[str, str] = {
     # drive the adaptive learning rate to its 1e-5 floor (measured: 1e-5 vs 3e-4 after 40 iterations).
     "algorithm.num_mini_batches": "1",
     # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
-    # torque-limit penalties of the noise dominate the reward and tracking stays flat.
+    # torque-limit penalties of the noise outweigh the tracking terms (the step reward is negative).
     "actor.distribution_cfg.init_std": "0.3",
-    # A fixed 5e-4 step: the adaptive schedule sat at 1.3e-4 to 2e-4 and learned more slowly.
-    "algorithm.schedule": "fixed",
-    "algorithm.learning_rate": "5e-4",
     # The default run ends by itself in about 5 minutes (~150 k env steps at ~500 steps/s).
     "max_iterations": "100",
 }
