@@ -71,6 +71,7 @@ def run_play(
     """Roll the deterministic policy out for ``steps`` policy steps and log every step to rerun."""
     from hybridmimic_rl.envs.mimic_env import MimicEnv
     from hybridmimic_rl.viz import rerun_log as V
+    from hybridmimic_rl.viz.blueprint import play_blueprint
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     ckpt = load_checkpoint(ckpt_path)
@@ -82,6 +83,7 @@ def run_play(
     if out is None and not serve:
         out = str(Path(ckpt_path).parent / "play.rrd")
     rec = V.init_recording(f"hybridmimic_{task}", out=out, serve=serve)
+    rec.send_blueprint(play_blueprint())  # opens with the scene + Fig. 4/5 plot layout
     V.log_body_geoms(rec, "world/robot", V.geoms_from_model(env.sim.mj_model))
     V.log_body_geoms(rec, "world/reference", V.geoms_from_model(env.sim.mj_model), color=V.GHOST_COLOR)
     V.log_series_styles(rec)
