@@ -72,16 +72,16 @@ class RewardsCfg:
     scale_by_dt: bool = True
 
 
-BEYONDMIMIC_TERMS: tuple[str, ...] = (
+# BeyondMimic's six tracking terms, then its two regularisation terms (Table II).
+TRACKING_TERMS: tuple[str, ...] = (
     "anchor_pos",
     "anchor_ori",
     "body_pos",
     "body_ori",
     "body_lin_vel",
     "body_ang_vel",
-    "action_rate",
-    "undesired_contacts",
 )
+BEYONDMIMIC_TERMS: tuple[str, ...] = TRACKING_TERMS + ("action_rate", "undesired_contacts")
 HYBRID_TERMS: tuple[str, ...] = (
     "grf",
     "contact_state",

@@ -30,18 +30,9 @@ import torch.distributed as dist
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import check_nan
 
+from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
 from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
-
-# BeyondMimic's six tracking terms (Table II): their per-step sum is the progress line's "tracking".
-TRACKING_TERMS: tuple[str, ...] = (
-    "anchor_pos",
-    "anchor_ori",
-    "body_pos",
-    "body_ori",
-    "body_lin_vel",
-    "body_ang_vel",
-)
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
