@@ -117,19 +117,21 @@ def bench_size(N: int, args) -> dict:
         except Exception as err:  # report, do not hide: the table shows the failure
             row["torch_compile_error"] = f"{type(err).__name__}: {str(err).splitlines()[0][:120]}"
 
-    ctl = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID)
     pd_kw = dict(q_cmd=pol["q_cmd"], qpos=sim.qpos, qvel=sim.qvel, ctrl=sim.ctrl)
-    ctl.launch(**kw, **pd_kw)
-    wp.synchronize()
-    if dev.startswith("cuda"):
-        with wp.ScopedCapture(device=dev) as cap:
-            for _ in range(NSUB):
-                ctl.launch(**kw, **pd_kw)
-        row["warp_kernel_ms"] = timeit(
-            lambda: wp.capture_launch(cap.graph), args.iters, args.warmup, dev, NSUB
-        )
-    else:
-        row["warp_kernel_ms"] = timeit(lambda: ctl.launch(**kw, **pd_kw), args.iters, args.warmup, dev)
+    for bd in args.block_dims:  # the first block size is the one used below and reported as warp_kernel_ms
+        ctl_bd = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=bd)
+        ctl_bd.launch(**kw, **pd_kw)
+        wp.synchronize()
+        if dev.startswith("cuda"):
+            with wp.ScopedCapture(device=dev) as cap:
+                for _ in range(NSUB):
+                    ctl_bd.launch(**kw, **pd_kw)
+            t = timeit(lambda: wp.capture_launch(cap.graph), args.iters, args.warmup, dev, NSUB)  # noqa: B023
+        else:
+            t = timeit(lambda: ctl_bd.launch(**kw, **pd_kw), args.iters, args.warmup, dev)  # noqa: B023
+        row[f"warp_kernel_bd{bd}_ms"] = t
+    row["warp_kernel_ms"] = row[f"warp_kernel_bd{args.block_dims[0]}_ms"]
+    ctl = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=args.block_dims[0])
 
     kp = torch.as_tensor(KP_HYBRID, dtype=torch.float32, device=sim.device)
     kd = torch.as_tensor(KD_HYBRID, dtype=torch.float32, device=sim.device)
@@ -164,6 +166,8 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=50)
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--no-compile", dest="compile", action="store_false", help="skip torch.compile")
+    ap.add_argument("--block-dims", type=int, nargs="+", default=[256],
+                    help="CUDA block sizes to time the kernel with (first: used for the physics rows)")
     ap.add_argument("--out", help="write the rows as JSON here")
     args = ap.parse_args()
     wp.init()
@@ -177,6 +181,8 @@ def main() -> None:
         "physics_hybrid_substep_ms",
         "controller_overhead_pct",
     ]
+    if len(args.block_dims) > 1:
+        cols += [f"warp_kernel_bd{bd}_ms" for bd in args.block_dims]
     name = torch.cuda.get_device_name() if args.device.startswith("cuda") else platform.processor() or "cpu"
     print(f"# controller per 500 Hz tick vs physics substep, device={args.device} ({name}), ms, median")
     print(" | ".join(cols))

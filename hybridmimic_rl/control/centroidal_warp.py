@@ -264,10 +264,22 @@ class CentroidalWarp:
     ``launch`` takes the inputs of ``centroidal_torch`` (torch tensors, zero-copy, or wp.arrays;
     float32, contract shapes) and writes ``F_star``, ``u_ff``, ``u_ff_raw``, ``xddot_cmd``. With
     ``q_cmd, qpos, qvel, ctrl`` it also writes ``ctrl = u_ff + u_PD`` (K_P, K_D given at init).
-    Outputs are exposed as torch views via ``out()``.
+    Outputs are exposed as torch views via ``out()``. ``block_dim``: CUDA threads per block of the
+    one-thread-per-world launch (Warp's default 256; smaller spreads the worlds over more SMs).
     """
 
-    def __init__(self, nworld: int, params: CentroidalParams, device: str = "cpu", K_P=None, K_D=None):
+    def __init__(
+        self,
+        nworld: int,
+        params: CentroidalParams,
+        device: str = "cpu",
+        K_P=None,
+        K_D=None,
+        block_dim: int = 256,
+    ):
+        if block_dim < 1:
+            raise ValueError(f"CentroidalWarp: block_dim must be >= 1, got {block_dim}")
+        self.block_dim = int(block_dim)
         self.N = int(nworld)
         self.params = params
         self.device = wp.get_device(device)
@@ -403,6 +415,7 @@ class CentroidalWarp:
                 _as_wp("ctrl", ctrl, (N, NU)) if with_pd else empty,
             ],
             device=self.device,
+            block_dim=self.block_dim,
         )
 
     def out(self) -> ControllerOut:
