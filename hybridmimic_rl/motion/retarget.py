@@ -310,8 +310,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--fps", type=float, default=50.0)
     args = ap.parse_args(argv)
-    clip, _ = retarget_bvh(args.bvh, args.fps)
-    save_clip(clip, args.out)
+    try:
+        clip, _ = retarget_bvh(args.bvh, args.fps)
+        save_clip(clip, args.out, precision="float32")
+    except (OSError, ValueError) as e:  # BVHError / MotionFormatError are ValueErrors naming file + line
+        print(f"retarget: error: {e}", file=sys.stderr)
+        return 2
     print(f"{args.bvh} -> {args.out}: {clip.joint_pos.shape[0]} frames at {clip.fps:g} fps, "
           f"scale {clip.meta['scale']:.3f}")
     return 0
