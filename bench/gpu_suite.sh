@@ -12,5 +12,5 @@ run 170 physics python3 bench/physics.py --backend warp --device cuda --nworld 4
 run 100 check_cuda python3 bench/check_cuda.py --num-envs 256 --steps 50
 run 90 controller python3 bench/controller.py --device cuda --sizes 4096 8192 16384 --iters 30 --block-dims 256 64 32 --out "$OUT/controller.json"
 run 60 profile python3 bench/profile_step.py --device cuda --num-envs 8192
-run 170 throughput python3 bench/throughput.py --device cuda --num-envs 4096 8192 16384 --iters 2 --steps 50 --out "$OUT/throughput.json"
+run 150 throughput python3 bench/throughput.py --device cuda --num-envs 4096 8192 16384 --iters 2 --steps 50 --out "$OUT/throughput.json"
 echo "=== done ($(date -u +%T))"
