@@ -1,9 +1,11 @@
 """Benchmark: centroidal controller time per 500 Hz tick vs one physics substep (same run).
 
-Implementations: torch eager, torch.compile (reported as an error row if it fails), the fused
-Warp kernel (replayed from a captured CUDA graph on cuda). Physics: ``make_backend('warp')``
-stepping 10 substeps per call (one CUDA graph on cuda) with (a) a PD-only hook and (b) the Warp
-controller + fused PD in the hook (the env's real substep). Medians after warm-up.
+Implementations: torch eager, torch.compile (reported as an error row if it fails), the Warp
+kernels of ``CentroidalWarp`` for each ``--layouts`` (split: assemble / solve / torque kernels;
+fused: one thread per world) x ``--block-dims``, incl. the PD sum (10 ticks replayed from one
+captured CUDA graph on cuda, time / 10). Physics: ``make_backend('warp')`` stepping 10 substeps
+per call (one CUDA graph on cuda) with (a) a PD-only hook and (b) the Warp controller + PD in the
+hook (the first layout / block size). Medians after warm-up.
 
     python bench/controller.py --device cuda --sizes 1024 4096 8192 16384 --out bench_controller.json
     python bench/controller.py --device cpu --sizes 4 16 --iters 5        # sanity check
@@ -118,20 +120,24 @@ def bench_size(N: int, args) -> dict:
             row["torch_compile_error"] = f"{type(err).__name__}: {str(err).splitlines()[0][:120]}"
 
     pd_kw = dict(q_cmd=pol["q_cmd"], qpos=sim.qpos, qvel=sim.qvel, ctrl=sim.ctrl)
-    for bd in args.block_dims:  # the first block size is the one used below and reported as warp_kernel_ms
-        ctl_bd = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=bd)
-        ctl_bd.launch(**kw, **pd_kw)
-        wp.synchronize()
-        if dev.startswith("cuda"):
-            with wp.ScopedCapture(device=dev) as cap:
-                for _ in range(NSUB):
-                    ctl_bd.launch(**kw, **pd_kw)
-            t = timeit(lambda: wp.capture_launch(cap.graph), args.iters, args.warmup, dev, NSUB)  # noqa: B023
-        else:
-            t = timeit(lambda: ctl_bd.launch(**kw, **pd_kw), args.iters, args.warmup, dev)  # noqa: B023
-        row[f"warp_kernel_bd{bd}_ms"] = t
-    row["warp_kernel_ms"] = row[f"warp_kernel_bd{args.block_dims[0]}_ms"]
-    ctl = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=args.block_dims[0])
+    for layout in args.layouts:  # the first layout / block size is used below and reported as warp_kernel_ms
+        for bd in args.block_dims:
+            ctl_bd = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=bd, layout=layout)
+            ctl_bd.launch(**kw, **pd_kw)
+            wp.synchronize()
+            if dev.startswith("cuda"):
+                with wp.ScopedCapture(device=dev) as cap:
+                    for _ in range(NSUB):
+                        ctl_bd.launch(**kw, **pd_kw)
+                t = timeit(lambda: wp.capture_launch(cap.graph), args.iters, args.warmup, dev, NSUB)  # noqa: B023
+            else:
+                t = timeit(lambda: ctl_bd.launch(**kw, **pd_kw), args.iters, args.warmup, dev)  # noqa: B023
+            row[f"warp_{layout}_bd{bd}_ms"] = t
+    first = f"warp_{args.layouts[0]}_bd{args.block_dims[0]}_ms"
+    row["warp_kernel_ms"] = row[first]
+    ctl = CentroidalWarp(
+        N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=args.block_dims[0], layout=args.layouts[0]
+    )
 
     kp = torch.as_tensor(KP_HYBRID, dtype=torch.float32, device=sim.device)
     kd = torch.as_tensor(KD_HYBRID, dtype=torch.float32, device=sim.device)
@@ -168,6 +174,8 @@ def main() -> None:
     ap.add_argument("--no-compile", dest="compile", action="store_false", help="skip torch.compile")
     ap.add_argument("--block-dims", type=int, nargs="+", default=[256],
                     help="CUDA block sizes to time the kernel with (first: used for the physics rows)")
+    ap.add_argument("--layouts", nargs="+", default=["split", "fused"], choices=["split", "fused"],
+                    help="CentroidalWarp layouts to time (first: used for the physics rows)")
     ap.add_argument("--out", help="write the rows as JSON here")
     args = ap.parse_args()
     wp.init()
@@ -181,8 +189,8 @@ def main() -> None:
         "physics_hybrid_substep_ms",
         "controller_overhead_pct",
     ]
-    if len(args.block_dims) > 1:
-        cols += [f"warp_kernel_bd{bd}_ms" for bd in args.block_dims]
+    if len(args.block_dims) * len(args.layouts) > 1:
+        cols += [f"warp_{lay}_bd{bd}_ms" for lay in args.layouts for bd in args.block_dims]
     name = torch.cuda.get_device_name() if args.device.startswith("cuda") else platform.processor() or "cpu"
     print(f"# controller per 500 Hz tick vs physics substep, device={args.device} ({name}), ms, median")
     print(" | ".join(cols))

@@ -1,4 +1,5 @@
-"""Fused Warp kernel (Warp's cpu device) vs the float64 dense KKT reference and the torch path."""
+"""Warp kernels (Warp's cpu device; both layouts, split and fused) vs the float64 dense KKT
+reference and the torch path."""
 
 from __future__ import annotations
 
@@ -17,13 +18,13 @@ P = CentroidalParams()
 N = 8
 
 
-@pytest.fixture(scope="module")
-def ctl():
-    """Compiles the kernel once per module (first compile ~10-60 s on CPU, then cached)."""
+@pytest.fixture(scope="module", params=["split", "fused"])
+def ctl(request):
+    """Compiles the kernels once per module (first compile ~10-60 s on CPU, then cached)."""
     from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
 
     wp.init()
-    return CentroidalWarp(N, P, "cpu", K_P=KP_HYBRID, K_D=KD_HYBRID)
+    return CentroidalWarp(N, P, "cpu", K_P=KP_HYBRID, K_D=KD_HYBRID, layout=request.param)
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,7 @@ def test_one_foot_off_and_no_rtc(ctl, cases):
     from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
 
     p_off = CentroidalParams(use_rtc=False)
-    out_off = CentroidalWarp(N, p_off, "cpu")
+    out_off = CentroidalWarp(N, p_off, "cpu", layout=ctl.layout)
     out_off.launch(**to_torch(cases, torch.float32))
     F_off = out_off.out().F_star.double().numpy().reshape(N, 12)
     assert rel_err(F_off, kkt_reference(cases, p_off)).max() < 1e-4
@@ -113,6 +114,12 @@ def test_fused_pd_sum_and_warp_arrays(ctl, cases):
     kp, kd = torch.tensor(KP_HYBRID, dtype=torch.float32), torch.tensor(KD_HYBRID, dtype=torch.float32)
     expected = out["u_ff"] + pd_torque(q_cmd, qpos[:, 7:], qvel[:, 6:], kp, kd)
     torch.testing.assert_close(ctrl, expected, rtol=1e-5, atol=1e-4)
+    # clip_ctrl clips the sum to the torque limits and ctrl_copy receives the same values
+    clipped, copy = torch.zeros(N, NUM_JOINTS), torch.zeros(N, NUM_JOINTS)
+    launch(ctl, cases, q_cmd=q_cmd, qpos=qpos, qvel=qvel, ctrl=clipped, clip_ctrl=True, ctrl_copy=copy)
+    tl = torch.tensor(P.tau_limit, dtype=torch.float32)
+    torch.testing.assert_close(clipped, torch.maximum(torch.minimum(expected, tl), -tl), rtol=1e-5, atol=1e-4)
+    assert torch.equal(copy, clipped)
     # wp.array inputs give the same result as torch tensors
     wp_in = {
         k: wp.array(np.asarray(v, dtype=np.float32), dtype=wp.float32, device="cpu") for k, v in cases.items()
@@ -143,3 +150,19 @@ def test_launch_errors(ctl, cases):
         ctl.launch(**t, q_cmd=torch.zeros(N, NUM_JOINTS))
     with pytest.raises(ValueError, match="contiguous"):
         ctl.launch(**dict(t, xdot=torch.zeros(6, N).T))
+    with pytest.raises(ValueError, match="ctrl_copy needs the PD sum"):
+        ctl.launch(**t, ctrl_copy=torch.zeros(N, NUM_JOINTS))
+
+
+def test_layouts_agree(cases):
+    """Split and fused layouts: same maths, float32 results equal to rounding."""
+    from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
+
+    outs = {}
+    for layout in ("split", "fused"):
+        c = CentroidalWarp(N, P, "cpu", layout=layout)
+        outs[layout] = launch(c, cases)
+    for name in ("F_star", "u_ff", "u_ff_raw", "xddot_cmd"):
+        torch.testing.assert_close(outs["split"][name], outs["fused"][name], rtol=2e-5, atol=2e-4)
+    with pytest.raises(ValueError, match="layout must be one of"):
+        CentroidalWarp(N, P, "cpu", layout="tiles")

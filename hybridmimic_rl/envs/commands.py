@@ -144,11 +144,13 @@ class AdaptiveSampler:
         b = (time_s / max(self.duration, 1e-9) * self.num_bins).long()
         return b.clamp(0, self.num_bins - 1)
 
-    def update(self, failed_time_s: torch.Tensor) -> None:
-        """EMA update with the phases at which episodes failed (``(k,)`` seconds)."""
+    def update(self, failed_time_s: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        """EMA update with the phases at which episodes failed: ``failed_time_s (k,)`` seconds, or
+        the phases of all envs with ``mask (k,)`` selecting the failed ones (fixed shape, no sync)."""
         current = torch.zeros(self.num_bins, device=self.device)
         if failed_time_s.numel():
-            current.index_add_(0, self.bin_of(failed_time_s), torch.ones_like(failed_time_s))
+            weight = torch.ones_like(failed_time_s) if mask is None else mask.to(failed_time_s.dtype)
+            current.index_add_(0, self.bin_of(failed_time_s), weight)
         a = self.cfg.adaptive_alpha
         self.failed_count = a * current + (1.0 - a) * self.failed_count
 

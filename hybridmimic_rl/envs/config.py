@@ -135,6 +135,10 @@ class ControllerCfg:
     # "auto": the fused graph-capturable Warp kernel on warp+cuda, torch otherwise; "warp" forces the
     # kernel on the warp backend (any device), "torch" forces the torch controller.
     kernel: str = "auto"
+    # layout of the Warp kernels (``CentroidalWarp``): "split" (assemble / solve / torque kernels,
+    # many threads per world) or "fused" (one thread per world); block_dim: CUDA threads per block
+    warp_layout: str = "split"
+    warp_block_dim: int = 256
 
 
 @dataclass
@@ -228,6 +232,13 @@ class MimicEnvCfg:
             raise ValueError(
                 f"ControllerCfg.kernel must be 'auto', 'torch' or 'warp', got {self.controller.kernel!r}"
             )
+        if self.controller.warp_layout not in ("split", "fused"):
+            raise ValueError(
+                f"ControllerCfg.warp_layout must be 'split' or 'fused', got {self.controller.warp_layout!r}"
+            )
+        if self.controller.warp_block_dim < 1:
+            bd = self.controller.warp_block_dim
+            raise ValueError(f"ControllerCfg.warp_block_dim must be >= 1, got {bd}")
         if self.controller.kernel == "warp" and self.backend != "warp":
             raise ValueError("ControllerCfg.kernel='warp' needs backend='warp' (the mjc backend uses torch)")
         ci = self.terminations.check_interval

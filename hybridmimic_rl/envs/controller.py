@@ -32,6 +32,8 @@ class SubstepController:
         tau_limit: torch.Tensor,
         noise: ControllerNoise,
         use_warp_kernel: bool = False,
+        warp_layout: str = "split",
+        warp_block_dim: int = 256,
     ) -> None:
         n, N = C.NUM_JOINTS, num_envs
         z = dict(device=device, dtype=torch.float32)
@@ -57,8 +59,9 @@ class SubstepController:
             from hybridmimic_rl.control import CentroidalWarp  # lazy: loads Warp
 
             self.warp = CentroidalWarp(
-                N, params, device=str(device), K_P=K_P.cpu().numpy(), K_D=K_D.cpu().numpy()
-            )
+                N, params, device=str(device), K_P=K_P.cpu().numpy(), K_D=K_D.cpu().numpy(),
+                block_dim=warp_block_dim, layout=warp_layout,
+            )  # fmt: skip
             out = self.warp.out()  # zero-copy views of the kernel's persistent outputs
             self.F_star, self.u_ff, self.u_ff_raw, self.xddot_cmd = (
                 out.F_star,
@@ -67,9 +70,10 @@ class SubstepController:
                 out.xddot_cmd,
             )
 
-    def reset_outputs(self, env_ids: torch.Tensor) -> None:
+    def reset_outputs(self, mask: torch.Tensor) -> None:
+        """Zero the outputs of the envs where ``mask (N,)`` is True (in place, no host sync)."""
         for t in (self.F_star, self.u_ff, self.u_ff_raw, self.xddot_cmd, self.u_pd, self.u):
-            t[env_ids] = 0.0
+            t.masked_fill_(mask.view(-1, *([1] * (t.dim() - 1))), 0.0)
 
     def __call__(self, sim) -> None:
         if self.warp is not None:
@@ -99,8 +103,9 @@ class SubstepController:
         sim.ctrl.copy_(self.u)
 
     def _call_warp(self, sim) -> None:
-        """Fused kernel: F*, u_FF and u = u_FF + u_PD in one launch; only in-place torch ops
-        (no allocation, no host sync), so the whole substep loop is CUDA-graph capturable."""
+        """Warp kernels: F*, u_FF and u = clip(u_FF + u_PD) written to ``u`` and ``sim.ctrl``; only
+        in-place torch ops (no allocation, no host sync), so the whole substep loop is CUDA-graph
+        capturable."""
         self.xdot_prev[:, :3].copy_(sim.com_vel)
         self.xdot_prev[:, 3:].copy_(sim.base_ang_vel_w)
         torch.sub(sim.foot_pos, sim.com_pos.unsqueeze(1), out=self.r)
@@ -109,6 +114,5 @@ class SubstepController:
             self.xdot_cmd, self.u_ref, self.w,
             mass_scale=self.noise.mass, inertia_scale=self.noise.inertia, jac_scale=self.noise.jacobian,
             r_offset=self.noise.r_offset, q_cmd=self.q_cmd, qpos=sim.qpos, qvel=sim.qvel, ctrl=self.u,
+            clip_ctrl=True, ctrl_copy=sim.ctrl,
         )  # fmt: skip
-        torch.clamp(self.u, self.tau_limit_neg, self.tau_limit, out=self.u)
-        sim.ctrl.copy_(self.u)

@@ -11,11 +11,11 @@ of done envs -> pushes -> observations. Variants (``cfg.variant``) are described
 ``u_FF`` and ``xddot_cmd`` the HybridMimic rewards use (and whose contact solve gives ``F_sim``).
 Rewards are multiplied by the policy dt when ``cfg.rewards.scale_by_dt`` (Isaac Lab's convention).
 
-Host synchronisation (cuda): ``step`` reads device data on the host only where the backend API or a
-contract needs it: the action NaN check (before physics), one packed copy of the done / failed /
-push flags (the backend's ``reset`` takes host env ids), the backend's own ``reset`` (it validates
-qpos/qvel on the host) and ``backend.check()`` every ``terminations.check_interval`` steps. Env ids
-are handed to the backend as cpu tensors; counters and logged values stay on the device.
+Host synchronisation (cuda): ``step`` reads device data on the host in two places only: the
+action NaN check (before physics; the contract: no NaN reaches the simulator) and, at the end, one
+small copy of the episode statistics for the logs (``_episode_stats``). Resets and pushes are
+fixed-shape and masked (``_reset_masked`` -> ``sim.reset_masked``), so everything in between is
+queued without waiting; ``backend.check()`` runs every ``terminations.check_interval`` steps.
 """
 
 from __future__ import annotations
@@ -100,8 +100,9 @@ class MimicEnv(VecEnv):
             cc.kernel == "auto" and cfg.backend == "warp" and dev.type == "cuda"
         )
         self.controller = SubstepController(
-            N, dev, cfg.is_hybrid, self.params, K_P, K_D, self.tau_limit, self.ctrl_noise, use_warp
-        )
+            N, dev, cfg.is_hybrid, self.params, K_P, K_D, self.tau_limit, self.ctrl_noise, use_warp,
+            cc.warp_layout, cc.warp_block_dim,
+        )  # fmt: skip
         self.sim.set_substep_hook(self.controller)
         self.reward_names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if cfg.is_hybrid else ())
         self.reward_names = tuple(k for k in self.reward_names if getattr(cfg.rewards, k).weight != 0.0)
@@ -118,9 +119,6 @@ class MimicEnv(VecEnv):
         ci = cfg.terminations.check_interval
         self.check_interval = ci if ci is not None else (1 if dev.type == "cpu" else 50)
         self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
-        # a just-reset env cannot be due for a push in the same step when the shortest interval
-        # exceeds dt; then the push flags are known before the resets and travel in the same copy
-        self._push_flags_early = cfg.events.push_interval_s[0] > self.dt
         self.history = O.History(N, cfg.observations.history, O.POLICY_FRAME_DIM, dev)
         self.noise_half_width = O.noise_scale(cfg.observations, dev)
         self.env_origin = torch.zeros(N, 3, **f32)
@@ -131,7 +129,7 @@ class MimicEnv(VecEnv):
             if cfg.events.foot_friction is not None:
                 E.randomize_friction(self.sim, cfg.events, self.gen)
         self.ref: RefState = self.motion.sample(self.phase_s)
-        self._reset_envs(torch.arange(N, device=dev), torch.arange(N))
+        self._reset_masked(torch.ones(N, dtype=torch.bool, device=dev), pushes=False)
         self._obs = self._compute_obs()
 
     # ------------------------------------------------------------------ VecEnv API
@@ -188,21 +186,13 @@ class MimicEnv(VecEnv):
         term["time_out"] = time_outs
         term["physics_failure"] = failed
         self._physics_failures += failed.sum()
-        done_h, early_h, push_h = self._host_flags(dones, early)  # the one packed device -> host copy
-        if done_h.numel():
-            done_ids = done_h.to(self.device)
-            for k in self.reward_names:
-                log[f"Episode_Reward/{k}"] = (
-                    self.episode_sums[k][done_ids].mean() / self.cfg.terminations.max_episode_s
-                )
-            for k in TERMINATIONS:
-                log[f"Episode_Termination/{k}"] = term[k][done_ids].float().sum()
-            self.sampler.update(self.phase_s[early_h.to(self.device)])
-            self._reset_envs(done_ids, done_h)
+        stats = self._episode_stats(dones, term)  # device vector, read on the host at the end
+        self.sampler.update(self.phase_s, early)
+        self._reset_masked(dones, pushes=True)
         log["Metrics/physics_failures_total"] = self._physics_failures.float()
         log["Metrics/sampling_entropy"] = self.sampler.entropy()
-        self._apply_pushes(push_h)
         self._obs = self._compute_obs()
+        log.update(self._episode_log(stats))  # the step's one device -> host copy
         extras = {"time_outs": time_outs, "log": log}
         return self._obs, reward, dones, extras
 
@@ -228,18 +218,28 @@ class MimicEnv(VecEnv):
                 failed[bad.to(self.device)] = True
         return failed
 
-    def _host_flags(
-        self, dones: torch.Tensor, early: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-        """Cpu ids of done, early-terminated and (when knowable before the resets) push-due envs,
-        from one device -> host copy. Push-due ids are ``None`` when they must wait for the resets."""
-        flags = [dones, early]
-        early_push = self.cfg.events.enabled and self._push_flags_early
-        if early_push:  # same float32 sum as ``_apply_pushes``; a just-reset env is never due
-            flags.append((self.push_timer + self.dt >= self.push_interval) & ~dones)
-        h = torch.stack(flags).cpu()
-        ids = [torch.nonzero(f).flatten() for f in h]
-        return ids[0], ids[1], ids[2] if early_push else None
+    def _episode_stats(self, dones: torch.Tensor, term: dict[str, torch.Tensor]) -> torch.Tensor:
+        """[#done, sum over done envs of each episode reward sum, #done per termination]: one
+        fixed-shape device vector (the episode logs of ``step``) built without a host sync."""
+        d = dones.float()
+        rows = [d.sum()]
+        rows += [(self.episode_sums[k] * d).sum() for k in self.reward_names]
+        rows += [(term[k] & dones).float().sum() for k in TERMINATIONS]
+        return torch.stack(rows)
+
+    def _episode_log(self, stats: torch.Tensor) -> dict[str, float]:
+        """Host copy of ``_episode_stats``: ``Episode_Reward/*`` (mean episode sum of the envs done
+        this step / max episode length in s) and ``Episode_Termination/*`` (counts), only on steps
+        where some env finished (as Isaac Lab logs them)."""
+        v = stats.tolist()
+        n = v[0]
+        if n == 0:
+            return {}
+        nr = len(self.reward_names)
+        out = {f"Episode_Reward/{k}": v[1 + i] / n / self.cfg.terminations.max_episode_s
+               for i, k in enumerate(self.reward_names)}  # fmt: skip
+        out.update({f"Episode_Termination/{k}": v[1 + nr + i] for i, k in enumerate(TERMINATIONS)})
+        return out
 
     def reward_terms(self, scale: float = 1.0) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Weighted reward terms of the current state (times ``scale``; ``step`` uses the dt)."""
@@ -268,51 +268,53 @@ class MimicEnv(VecEnv):
             & ~failed,
         }
 
-    def _reset_envs(self, env_ids: torch.Tensor, env_ids_host: torch.Tensor) -> None:
-        """Reset ``env_ids`` (device tensor; ``env_ids_host``: the same ids on the cpu, for the backend)."""
-        k = env_ids.numel()
-        fixed = self.cfg.command.fixed_start_phase
-        if fixed is not None:
-            t0 = torch.full((k,), float(fixed), device=self.device).clamp(0.0, self.motion.duration)
-        else:
-            t0 = self.sampler.sample(k)
-        self.phase_s[env_ids] = t0
-        ref = self.motion.sample(t0)
-        qpos, qvel = E.reset_state(ref, self.cfg.events, self.joint_range, self.gen)
-        self.sim.reset(env_ids_host, qpos, qvel)
-        self.episode_length_buf[env_ids] = 0
-        self.action[env_ids] = 0.0
-        self.prev_action[env_ids] = 0.0
-        self.xddot_sim[env_ids] = 0.0
-        self.controller.reset_outputs(env_ids)
-        for v in self.episode_sums.values():
-            v[env_ids] = 0.0
-        self.push_timer[env_ids] = 0.0
-        self.push_interval[env_ids] = E.sample_push_interval(self.cfg.events, k, self.device, self.gen)
-        self._update_reference()
-        frame = O.policy_frame(
-            self.ref.joint_pos[env_ids],
-            self.ref.joint_vel[env_ids],
-            self.sim.qpos[env_ids],
-            self.sim.qvel[env_ids],
-            self.default_joint_pos,
-        )
-        self.history.fill(env_ids, frame)
-
-    def _apply_pushes(self, ids_host: torch.Tensor | None) -> None:
-        """Pushes of the envs due now; ``ids_host`` (cpu) from ``_host_flags`` or None: find them here."""
-        if not self.cfg.events.enabled:
-            return
-        self.push_timer += self.dt
-        if ids_host is None:
-            ids_host = torch.nonzero(self.push_timer >= self.push_interval).flatten().cpu()
-        if ids_host.numel() == 0:
-            return
-        ids = ids_host.to(self.device)
-        qvel = E.push_qvel(self.sim.qvel[ids], self.cfg.events, self.gen)
-        self.sim.reset(ids_host, self.sim.qpos[ids].clone(), qvel)
-        self.push_timer[ids] = 0.0
-        self.push_interval[ids] = E.sample_push_interval(self.cfg.events, ids.numel(), self.device, self.gen)
+    def _reset_masked(self, done: torch.Tensor, pushes: bool) -> None:
+        """Reset the envs where ``done (N,)`` is True, then (``pushes``) push those due, with fixed
+        shapes and one device-side ``sim.reset_masked`` (no host sync): reset states are drawn for
+        all envs and selected by the mask. Pushes (Table III) follow the resets as before: the
+        push timer of a reset env restarts, and a due env gets the push velocity on top of its
+        (possibly just reset) state."""
+        N, dev, ev = self.num_envs, self.device, self.cfg.events
+        # on the cpu a host check is free: skip drawing reset states when no env is done
+        any_done = dev.type != "cpu" or bool(done.any())
+        qpos, qvel = self.sim.qpos, self.sim.qvel
+        if any_done:
+            fixed = self.cfg.command.fixed_start_phase
+            if fixed is not None:
+                t0 = torch.full((N,), float(fixed), device=dev).clamp(0.0, self.motion.duration)
+            else:
+                t0 = self.sampler.sample(N)
+            torch.where(done, t0, self.phase_s, out=self.phase_s)
+            q0, v0 = E.reset_state(self.motion.sample(t0), ev, self.joint_range, self.gen)
+            m1 = done[:, None]
+            qpos, qvel = torch.where(m1, q0, qpos), torch.where(m1, v0, qvel)
+            self.episode_length_buf.masked_fill_(done, 0)
+            for t in (self.action, self.prev_action, self.xddot_sim):
+                t.masked_fill_(m1, 0.0)
+            self.controller.reset_outputs(done)
+            for v in self.episode_sums.values():
+                v.masked_fill_(done, 0.0)
+            self.push_timer.masked_fill_(done, 0.0)
+            interval = E.sample_push_interval(ev, N, dev, self.gen)
+            torch.where(done, interval, self.push_interval, out=self.push_interval)
+        mask = done
+        if pushes and ev.enabled:
+            self.push_timer += self.dt
+            due = self.push_timer >= self.push_interval
+            if dev.type != "cpu" or bool(due.any()):
+                qvel = torch.where(due[:, None], E.push_qvel(qvel, ev, self.gen), qvel)
+                self.push_timer.masked_fill_(due, 0.0)
+                interval = E.sample_push_interval(ev, N, dev, self.gen)
+                torch.where(due, interval, self.push_interval, out=self.push_interval)
+                mask = done | due
+        self.sim.reset_masked(mask, qpos.clone() if qpos is self.sim.qpos else qpos,
+                              qvel.clone() if qvel is self.sim.qvel else qvel)  # fmt: skip
+        if any_done:
+            self._update_reference()
+            frame = O.policy_frame(
+                self.ref.joint_pos, self.ref.joint_vel, self.sim.qpos, self.sim.qvel, self.default_joint_pos
+            )
+            self.history.fill_masked(done, frame)
 
     def _compute_obs(self) -> TensorDict:
         frame = O.policy_frame(

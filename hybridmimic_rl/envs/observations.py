@@ -114,5 +114,9 @@ class History:
     def fill(self, env_ids: torch.Tensor, frame: torch.Tensor) -> None:
         self.buf[env_ids] = frame[:, None].expand(-1, self.buf.shape[1], -1)
 
+    def fill_masked(self, mask: torch.Tensor, frame: torch.Tensor) -> None:
+        """Every slot of the envs where ``mask (N,)`` is True <- their row of ``frame (N, d)``."""
+        torch.where(mask[:, None, None], frame[:, None], self.buf, out=self.buf)
+
     def flat(self) -> torch.Tensor:
         return self.buf.reshape(self.buf.shape[0], -1)

@@ -104,6 +104,23 @@ def as_env_ids(env_ids, nworld: int) -> np.ndarray:
     return ids
 
 
+def check_masked_state(backend, mask, qpos, qvel) -> None:
+    """Metadata checks of ``reset_masked`` arguments (no value is read: no host sync)."""
+    N, dev = backend.nworld, backend.device
+    for name, x, shape, dtype in (
+        ("mask", mask, (N,), torch.bool),
+        ("qpos", qpos, (N, backend.idx.nq), torch.float32),
+        ("qvel", qvel, (N, backend.idx.nv), torch.float32),
+    ):
+        if not isinstance(x, torch.Tensor):
+            raise TypeError(f"sim: reset_masked {name} must be a torch.Tensor, got {type(x).__name__}")
+        if tuple(x.shape) != shape or x.dtype != dtype or x.device != dev:
+            raise ValueError(
+                f"sim: reset_masked {name} must be {dtype} {shape} on {dev}, "
+                f"got {x.dtype} {tuple(x.shape)} on {x.device}"
+            )
+
+
 def as_array(x, shape: tuple[int, ...], name: str) -> np.ndarray:
     """A float64 numpy copy of ``x`` with an exact shape check (error names the field)."""
     a = x.detach().cpu().double().numpy() if isinstance(x, torch.Tensor) else np.asarray(x, dtype=np.float64)

@@ -25,6 +25,7 @@ from hybridmimic_rl.sim.base import (
     as_array,
     as_env_ids,
     build_index,
+    check_masked_state,
     check_nworld,
     composite_inertia,
     load_mj_model,
@@ -217,6 +218,14 @@ class MjcBackend:
         self._push(self._STATE + self._CONTACT)
         if len(ids):
             self.ctrl[torch.as_tensor(ids, device=self.device)] = 0.0
+
+    def reset_masked(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """``reset`` of the worlds where ``mask (N,)`` is True with their rows of ``qpos (N, nq)`` /
+        ``qvel (N, nv)`` (the warp backend's device-side API; on the cpu a mask costs nothing)."""
+        check_masked_state(self, mask, qpos, qvel)
+        ids = torch.nonzero(mask).flatten()
+        if ids.numel():
+            self.reset(ids, qpos[ids], qvel[ids])
 
     def set_ctrl(self, u) -> None:
         if tuple(u.shape) != tuple(self.ctrl.shape):

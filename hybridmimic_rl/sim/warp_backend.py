@@ -31,6 +31,7 @@ from hybridmimic_rl.sim.base import (
     as_array,
     as_env_ids,
     build_index,
+    check_masked_state,
     check_nworld,
     load_mj_model,
 )
@@ -235,6 +236,23 @@ class WarpBackend:
             self.qvel[tid] = v.to(self.device)
             self.foot_wrench[tid] = 0.0
             self.body_contact_force[tid] = 0.0
+            self._step1()
+
+    def reset_masked(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Device-side reset (no host sync): worlds where ``mask (N,)`` is True get mujoco_warp's
+        ``reset_data`` and then their rows of ``qpos (N, nq)`` / ``qvel (N, nv)`` (float32, on the
+        backend's device; other rows are ignored); one step1 for all worlds. Values are not
+        validated on the host: a non-finite state shows up in ``check()`` and in the env's
+        physics-failure termination of the next step."""
+        check_masked_state(self, mask, qpos, qvel)
+        with self._ordered():
+            wp.to_torch(self._reset_mask).copy_(mask)
+            mjw.reset_data(self.m, self.d, reset=self._reset_mask)
+            m1 = mask[:, None]
+            torch.where(m1, qpos, self.qpos, out=self.qpos)
+            torch.where(m1, qvel, self.qvel, out=self.qvel)
+            self.foot_wrench.masked_fill_(m1[:, :, None], 0.0)
+            self.body_contact_force.masked_fill_(m1, 0.0)
             self._step1()
 
     def check(self) -> torch.Tensor:
