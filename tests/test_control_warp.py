@@ -18,7 +18,7 @@ P = CentroidalParams()
 N = 8
 
 
-@pytest.fixture(scope="module", params=["split", "fused"])
+@pytest.fixture(scope="module", params=["split", "split_rhs", "fused"])
 def ctl(request):
     """Compiles the kernels once per module (first compile ~10-60 s on CPU, then cached)."""
     from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
@@ -155,14 +155,15 @@ def test_launch_errors(ctl, cases):
 
 
 def test_layouts_agree(cases):
-    """Split and fused layouts: same maths, float32 results equal to rounding."""
+    """Split, split_rhs and fused layouts: same maths, float32 results equal to rounding."""
     from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
 
     outs = {}
-    for layout in ("split", "fused"):
+    for layout in ("split", "split_rhs", "fused"):
         c = CentroidalWarp(N, P, "cpu", layout=layout)
         outs[layout] = launch(c, cases)
     for name in ("F_star", "u_ff", "u_ff_raw", "xddot_cmd"):
-        torch.testing.assert_close(outs["split"][name], outs["fused"][name], rtol=2e-5, atol=2e-4)
+        for other in ("split_rhs", "fused"):
+            torch.testing.assert_close(outs["split"][name], outs[other][name], rtol=2e-5, atol=2e-4)
     with pytest.raises(ValueError, match="layout must be one of"):
         CentroidalWarp(N, P, "cpu", layout="tiles")

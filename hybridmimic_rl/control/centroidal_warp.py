@@ -20,7 +20,7 @@ from .params import CentroidalParams
 from .validate import check_shapes
 
 NU = NUM_JOINTS
-LAYOUTS = ("split", "fused")
+LAYOUTS = ("split", "split_rhs", "fused")
 
 
 def _as_wp(name: str, x, shape: tuple[int, ...]) -> wp.array:
@@ -48,7 +48,8 @@ class CentroidalWarp:
     Outputs are exposed as torch views via ``out()``.
 
     ``layout``: ``"split"`` (default: three kernels with 90 / 1 / 23 threads per world, see
-    ``warp_kernels``) or ``"fused"`` (one kernel, one thread per world). ``block_dim``: CUDA
+    ``warp_kernels``), ``"split_rhs"`` (four kernels: 90 / 7 / 1 / 23) or ``"fused"`` (one
+    kernel, one thread per world). ``block_dim``: CUDA
     threads per block of every launch (Warp's default 256).
     """
 
@@ -89,9 +90,11 @@ class CentroidalWarp:
         self.u_ff = wp.zeros((N, NU), dtype=wp.float32, device=d)
         self.u_ff_raw = wp.zeros((N, NU), dtype=wp.float32, device=d)
         self.xddot_cmd = wp.zeros((N, 6), dtype=wp.float32, device=d)
-        if layout == "split":  # scratch of the assemble -> solve hand-over
+        if layout in ("split", "split_rhs"):  # scratch of the assemble -> solve hand-over
             self._Q = wp.zeros((N, 12, 12), dtype=wp.float32, device=d)
             self._c = wp.zeros((N, 12), dtype=wp.float32, device=d)
+        if layout == "split_rhs":
+            self._Zz = wp.zeros((N, 7, 12), dtype=wp.float32, device=d)
 
     def launch(
         self,
@@ -197,11 +200,15 @@ class CentroidalWarp:
             inputs=[J_, u_ref_, w_, jsc, self._W, self._K_contact, w_lo, w_hi],
             outputs=[self._Q, self._c], **kw,
         )  # fmt: skip
-        wp.launch(
-            K.solve_kernel, dim=N,
-            inputs=[self._Q, self._c, r_, m_, I_c_, xdot_, xdot_cmd_, ms, isc, r_off, self._K_vel, g, eps],
-            outputs=[self.F_star, self.xddot_cmd], **kw,
-        )  # fmt: skip
+        srb = [r_, m_, I_c_, xdot_, xdot_cmd_, ms, isc, r_off, self._K_vel, g, eps]
+        if self.layout == "split":
+            wp.launch(K.solve_kernel, dim=N, inputs=[self._Q, self._c, *srb],
+                      outputs=[self.F_star, self.xddot_cmd], **kw)  # fmt: skip
+        else:
+            wp.launch(K.column_solve_kernel, dim=(N, 7), inputs=[self._Q, self._c, r_, r_off, eps],
+                      outputs=[self._Zz], **kw)  # fmt: skip
+            wp.launch(K.multiplier_kernel, dim=N, inputs=[self._Zz, *srb],
+                      outputs=[self.F_star, self.xddot_cmd], **kw)  # fmt: skip
         wp.launch(
             K.torque_kernel, dim=(N, NU),
             inputs=[J_, H_, self.F_star, jsc, self._tau, *flags, *pd_in, self._K_P, self._K_D],

@@ -8,7 +8,7 @@ lambda = (G Z)^-1 (h + G z) (eq. 12, Jacobi-equilibrated clamped-pivot Cholesky)
 u_ff = clip(H[6:] - J_a^T F*, +-tau_limit) (eq. 7), optionally with ctrl = u_ff + K_P (q_cmd - q)
 - K_D qdot (eqs. 5-6).
 
-Two layouts of the same maths (``CentroidalWarp(layout=...)``):
+Three layouts of the same maths (``CentroidalWarp(layout=...)``):
 
 * ``fused_kernel``: one thread per world does everything (Q assembly by outer products, both
   solves, u_ff). Few launches, but one thread's serial chain (~5 k dependent flops with spilled
@@ -17,6 +17,10 @@ Two layouts of the same maths (``CentroidalWarp(layout=...)``):
   threads per world, each a 23-term dot product), ``solve_kernel`` (one thread per world: build
   G / h, the 12x12 and 6x6 solves, F*) and ``torque_kernel`` (one thread per (world, joint):
   u_ff, PD sum). Three launches; the two O(n) stages run with 90x / 23x more threads.
+* ``split_rhs``: as ``split``, with the solve stage cut in two: ``column_solve_kernel`` (one
+  thread per (world, right-hand side): 7 threads each factor Q and do one of the 7 solves) and
+  ``multiplier_kernel`` (one thread per world: the 6x6 system and F*). Four launches; the serial
+  chain per thread is one 12x12 factorisation + one solve instead of + seven.
 """
 
 from __future__ import annotations
@@ -81,8 +85,8 @@ def srb_h(
 
 
 @wp.func
-def solve_wrench(Q: mat12, c: vec12, G: mat6x12, h: vec6, eps: float):
-    """F* = -z + Z lambda (eq. 12) for the SPD Q, with Jacobi equilibration of Q and of G Z."""
+def equilibrated_chol12(Q: mat12, eps: float):
+    """(L, s): s = diag(Q)^-1/2 and L L^T = S Q S with S = diag(s) (clamped pivots)."""
     s = vec12()
     for a in range(12):
         s[a] = 1.0 / wp.sqrt(Q[a, a])
@@ -90,22 +94,24 @@ def solve_wrench(Q: mat12, c: vec12, G: mat6x12, h: vec6, eps: float):
     for a in range(12):
         for bb in range(12):
             Qs[a, bb] = Q[a, bb] * s[a] * s[bb]
-    L = chol12(Qs, eps)
-    Z = mat12x6()
-    for j in range(6):
-        g = vec12()
-        for a in range(12):
+    return chol12(Qs, eps), s
+
+
+@wp.func
+def rhs_column(j: int, G: mat6x12, c: vec12, s: vec12):
+    """Column j of the scaled right-hand sides [S G^T, S c] (j < 6: row j of G; j = 6: c)."""
+    g = vec12()
+    for a in range(12):
+        if j < 6:
             g[a] = G[j, a] * s[a]
-        y = cholsolve12(L, g)
-        for a in range(12):
-            Z[a, j] = y[a] * s[a]
-    cs = vec12()
-    for a in range(12):
-        cs[a] = c[a] * s[a]
-    yz = cholsolve12(L, cs)
-    z = vec12()
-    for a in range(12):
-        z[a] = yz[a] * s[a]
+        else:
+            g[a] = c[a] * s[a]
+    return g
+
+
+@wp.func
+def wrench_from_solves(Z: mat12x6, z: vec12, G: mat6x12, h: vec6, eps: float):
+    """F* = -z + Z lambda, lambda = (G Z)^-1 (h + G z) (eq. 12), equilibrated 6x6 Cholesky."""
     M = G @ Z  # 6x6 SPD
     M = 0.5 * (M + wp.transpose(M))
     rhs = h + G @ z
@@ -121,6 +127,22 @@ def solve_wrench(Q: mat12, c: vec12, G: mat6x12, h: vec6, eps: float):
     for i in range(6):
         lam[i] = lam[i] * t[i]
     return Z @ lam - z
+
+
+@wp.func
+def solve_wrench(Q: mat12, c: vec12, G: mat6x12, h: vec6, eps: float):
+    """F* (eq. 12) for the SPD Q: Z = Q^-1 G^T, z = Q^-1 c by one equilibrated Cholesky."""
+    L, s = equilibrated_chol12(Q, eps)
+    Z = mat12x6()
+    for j in range(6):
+        y = cholsolve12(L, rhs_column(j, G, c, s))
+        for a in range(12):
+            Z[a, j] = y[a] * s[a]
+    yz = cholsolve12(L, rhs_column(6, G, c, s))
+    z = vec12()
+    for a in range(12):
+        z[a] = yz[a] * s[a]
+    return wrench_from_solves(Z, z, G, h, eps)
 
 
 @wp.func
@@ -292,6 +314,61 @@ def solve_kernel(
             Q[a, b] = Q_in[e, a, b]
     h = srb_h(e, m, mass_scale, I_c, inertia_scale, xdot, xdot_cmd, K_vel, gravity, xddot_cmd)
     F = solve_wrench(Q, c, contact_G(e, r, r_offset), h, eps)
+    for a in range(12):
+        F_star[e, a] = F[a]
+
+
+@wp.kernel
+def column_solve_kernel(
+    Q_in: wp.array3d(dtype=wp.float32),  # (N, 12, 12)
+    c_in: wp.array2d(dtype=wp.float32),  # (N, 12)
+    r: wp.array2d(dtype=wp.float32),  # (N, 6)
+    r_offset: wp.array2d(dtype=wp.float32),
+    eps: float,
+    Zz: wp.array3d(dtype=wp.float32),  # (N, 7, 12) out: rows 0-5 = columns of Z, row 6 = z
+):
+    """Thread (e, j), j < 7: the equilibrated Cholesky of Q (each thread its own copy) and the one
+    solve of right-hand side j (G row j, or c for j = 6): the 7 solves of eq. 12 in parallel."""
+    e, j = wp.tid()
+    Q = mat12()
+    c = vec12()
+    for a in range(12):
+        c[a] = c_in[e, a]
+        for b in range(12):
+            Q[a, b] = Q_in[e, a, b]
+    L, s = equilibrated_chol12(Q, eps)
+    y = cholsolve12(L, rhs_column(j, contact_G(e, r, r_offset), c, s))
+    for a in range(12):
+        Zz[e, j, a] = y[a] * s[a]
+
+
+@wp.kernel
+def multiplier_kernel(
+    Zz: wp.array3d(dtype=wp.float32),  # (N, 7, 12)
+    r: wp.array2d(dtype=wp.float32),  # (N, 6)
+    m: wp.array(dtype=wp.float32),
+    I_c: wp.array2d(dtype=wp.float32),  # (N, 9)
+    xdot: wp.array2d(dtype=wp.float32),
+    xdot_cmd: wp.array2d(dtype=wp.float32),
+    mass_scale: wp.array(dtype=wp.float32),
+    inertia_scale: wp.array(dtype=wp.float32),
+    r_offset: wp.array2d(dtype=wp.float32),
+    K_vel: wp.array(dtype=wp.float32),
+    gravity: float,
+    eps: float,
+    F_star: wp.array2d(dtype=wp.float32),  # (N, 12) out
+    xddot_cmd: wp.array2d(dtype=wp.float32),  # (N, 6) out
+):
+    """One thread per world: h, lambda and F* (eq. 12) from the 7 solves of ``column_solve_kernel``."""
+    e = wp.tid()
+    Z = mat12x6()
+    z = vec12()
+    for a in range(12):
+        z[a] = Zz[e, 6, a]
+        for j in range(6):
+            Z[a, j] = Zz[e, j, a]
+    h = srb_h(e, m, mass_scale, I_c, inertia_scale, xdot, xdot_cmd, K_vel, gravity, xddot_cmd)
+    F = wrench_from_solves(Z, z, contact_G(e, r, r_offset), h, eps)
     for a in range(12):
         F_star[e, a] = F[a]
 

@@ -136,7 +136,8 @@ class ControllerCfg:
     # kernel on the warp backend (any device), "torch" forces the torch controller.
     kernel: str = "auto"
     # layout of the Warp kernels (``CentroidalWarp``): "split" (assemble / solve / torque kernels,
-    # many threads per world) or "fused" (one thread per world); block_dim: CUDA threads per block
+    # many threads per world), "split_rhs" (the 7 solves in parallel too) or "fused" (one thread
+    # per world); block_dim: CUDA threads per block
     warp_layout: str = "split"
     warp_block_dim: int = 256
 
@@ -232,9 +233,10 @@ class MimicEnvCfg:
             raise ValueError(
                 f"ControllerCfg.kernel must be 'auto', 'torch' or 'warp', got {self.controller.kernel!r}"
             )
-        if self.controller.warp_layout not in ("split", "fused"):
+        if self.controller.warp_layout not in ("split", "split_rhs", "fused"):
             raise ValueError(
-                f"ControllerCfg.warp_layout must be 'split' or 'fused', got {self.controller.warp_layout!r}"
+                "ControllerCfg.warp_layout must be 'split', 'split_rhs' or 'fused', "
+                f"got {self.controller.warp_layout!r}"
             )
         if self.controller.warp_block_dim < 1:
             bd = self.controller.warp_block_dim
