@@ -122,7 +122,9 @@ class WarpBackend:
 
     @contextlib.contextmanager
     def _ordered(self):
-        """Run Warp work on the Warp device, ordered after / before torch's current stream."""
+        """Run Warp work on the Warp device, ordered after / before torch's current stream; torch
+        ops inside the block run on Warp's stream too, in order with the Warp launches (whatever
+        stream the caller's torch work uses)."""
         with wp.ScopedDevice(self.wp_device):
             if self.wp_device.is_cpu:
                 yield
@@ -130,7 +132,8 @@ class WarpBackend:
             ts = wp.stream_from_torch(torch.cuda.current_stream(self.device))
             ws = self.wp_device.stream
             ws.wait_stream(ts)
-            yield
+            with torch.cuda.stream(wp.stream_to_torch(ws)):
+                yield
             ts.wait_stream(ws)
 
     # ------------------------------------------------------------------ kernels
