@@ -31,7 +31,10 @@ DEFAULT_GPU_TASK = "T1-Kick-Hybrid"
 DEFAULT_CPU_TASK = "T1-Walk-Hybrid"
 # Applied on CPU-only machines to keys the user did not set (the task config's sizes are GPU sizes).
 # Chosen from measured 30-100-iteration trials on 2 cores (docs/USAGE.md, "How much it learns on a
-# CPU"); none of them, this one included, beats a frozen policy by more than the noise in 5 minutes.
+# CPU"); none of them, this one included, beats a frozen policy by more than the noise within 10
+# minutes: at 1536 samples per iteration the PPO gradient of one iteration is indistinguishable from
+# noise (measured cosine ~0 between the gradients of independent rollouts), so this profile checks
+# the pipeline, it does not learn the motion.
 CPU_PROFILE: dict[str, str] = {
     "env.backend": "mjc",
     "env.device": "cpu",
@@ -44,7 +47,7 @@ CPU_PROFILE: dict[str, str] = {
     # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
     # torque-limit penalties of the noise outweigh the tracking terms (the step reward is negative).
     "actor.distribution_cfg.init_std": "0.3",
-    # The default run ends by itself in about 5 minutes (~150 k env steps at ~500 steps/s).
+    # The default run ends by itself in about 6 minutes (153.6 k env steps; measured 5 min 42 s).
     "max_iterations": "100",
 }
 _SHORTCUTS = {"num_envs": "env.num_envs", "backend": "env.backend", "seed": "env.seed"}
