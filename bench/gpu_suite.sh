@@ -2,7 +2,8 @@
 # All GPU measurements in one device call (see docs/PERF.md): physics, controller, env-step
 # breakdown and profile, env throughput + PPO. Each section has its own time limit so that one
 # failure does not eat the call. SECTIONS picks a subset and order (default: all, in this order);
-# T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts.
+# T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts, TP_EXTRA
+# extra throughput.py arguments (e.g. --skip-train).
 #   OUT=/some/dir bash bench/gpu_suite.sh                       (on the device machine, after staging; ~10 min)
 #   OUT=/some/dir SECTIONS="controller breakdown" bash bench/gpu_suite.sh
 set -u
@@ -19,7 +20,7 @@ for s in $SECTIONS; do
     controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes 4096 8192 16384 --iters 30 --block-dims ${BLOCK_DIMS:-256 64 32} --out "$OUT/controller.json" ;;
     breakdown) run ${T_BREAKDOWN:-90} breakdown python3 bench/step_breakdown.py --device cuda --num-envs 8192 --steps 30 --out "$OUT/breakdown.json" ;;
     profile) run 60 profile python3 bench/profile_step.py --device cuda --num-envs 8192 ;;
-    throughput) run ${T_THROUGHPUT:-170} throughput python3 bench/throughput.py --device cuda --num-envs ${TP_SIZES:-4096 8192 16384} --iters 2 --steps 50 --out "$OUT/throughput.json" ;;
+    throughput) run ${T_THROUGHPUT:-170} throughput python3 bench/throughput.py --device cuda --num-envs ${TP_SIZES:-4096 8192 16384} --iters 2 --steps 50 ${TP_EXTRA:-} --out "$OUT/throughput.json" ;;
     *) echo "unknown section $s" ;;
   esac
 done
