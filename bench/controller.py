@@ -174,7 +174,7 @@ def main() -> None:
     ap.add_argument("--no-compile", dest="compile", action="store_false", help="skip torch.compile")
     ap.add_argument("--block-dims", type=int, nargs="+", default=[256],
                     help="CUDA block sizes to time the kernel with (first: used for the physics rows)")
-    ap.add_argument("--layouts", nargs="+", default=["split", "split_rhs", "fused"],
+    ap.add_argument("--layouts", nargs="+", default=["fused", "split", "split_rhs"],
                     choices=["split", "split_rhs", "fused"],
                     help="CentroidalWarp layouts to time (first: used for the physics rows)")
     ap.add_argument("--out", help="write the rows as JSON here")

@@ -2,8 +2,8 @@
 
 Persistent outputs (and default randomisation buffers) live in the object, so ``launch`` on fixed
 input arrays can be captured in a CUDA graph (the env captures it inside the substep graph).
-Kernels and the two layouts (``"split"``: assemble / solve / torque kernels with many threads per
-world; ``"fused"``: one thread per world) are in ``warp_kernels``. Float32 only.
+Kernels and the three layouts (``"fused"``: one thread per world; ``"split"`` / ``"split_rhs"``:
+assemble / solve / torque kernels with many threads per world) are in ``warp_kernels``. Float32.
 """
 
 from __future__ import annotations
@@ -47,9 +47,9 @@ class CentroidalWarp:
     clipped to the torque limits with ``clip_ctrl=True`` and also into ``ctrl_copy`` when given.
     Outputs are exposed as torch views via ``out()``.
 
-    ``layout``: ``"split"`` (default: three kernels with 90 / 1 / 23 threads per world, see
-    ``warp_kernels``), ``"split_rhs"`` (four kernels: 90 / 7 / 1 / 23) or ``"fused"`` (one
-    kernel, one thread per world). ``block_dim``: CUDA
+    ``layout``: ``"fused"`` (default, the layout timed on a GPU so far: one kernel, one thread per
+    world), ``"split"`` (three kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``)
+    or ``"split_rhs"`` (four kernels: 90 / 7 / 1 / 23). ``block_dim``: CUDA
     threads per block of every launch (Warp's default 256).
     """
 
@@ -61,7 +61,7 @@ class CentroidalWarp:
         K_P=None,
         K_D=None,
         block_dim: int = 256,
-        layout: str = "split",
+        layout: str = "fused",
     ):
         if block_dim < 1:
             raise ValueError(f"CentroidalWarp: block_dim must be >= 1, got {block_dim}")

@@ -138,7 +138,7 @@ class ControllerCfg:
     # layout of the Warp kernels (``CentroidalWarp``): "split" (assemble / solve / torque kernels,
     # many threads per world), "split_rhs" (the 7 solves in parallel too) or "fused" (one thread
     # per world); block_dim: CUDA threads per block
-    warp_layout: str = "split"
+    warp_layout: str = "fused"
     warp_block_dim: int = 256
 
 

@@ -32,7 +32,7 @@ class SubstepController:
         tau_limit: torch.Tensor,
         noise: ControllerNoise,
         use_warp_kernel: bool = False,
-        warp_layout: str = "split",
+        warp_layout: str = "fused",
         warp_block_dim: int = 256,
     ) -> None:
         n, N = C.NUM_JOINTS, num_envs
