@@ -272,9 +272,11 @@ def test_policy_frame_and_history():
     np.testing.assert_allclose(f[0, sl["q"]].numpy(), 0.1, atol=1e-6)
     np.testing.assert_allclose(f[0, sl["q_ref"]].numpy(), 0.2, atol=1e-6)
     h = O.History(2, 3, 2, torch.device("cpu"))
-    h.fill(torch.arange(2), torch.tensor([[1.0, 1.0], [2.0, 2.0]]))
+    h.fill_masked(torch.tensor([True, True]), torch.tensor([[1.0, 1.0], [2.0, 2.0]]))
     h.push(torch.tensor([[3.0, 3.0], [4.0, 4.0]]))
     assert h.flat().tolist() == [[1, 1, 1, 1, 3, 3], [2, 2, 2, 2, 4, 4]]  # oldest first
+    h.fill_masked(torch.tensor([False, True]), torch.tensor([[9.0, 9.0], [5.0, 5.0]]))
+    assert h.flat().tolist() == [[1, 1, 1, 1, 3, 3], [5, 5, 5, 5, 5, 5]]  # only masked envs refilled
     half = O.noise_scale(ObservationsCfg(), torch.device("cpu"))
     x = torch.zeros(500, O.POLICY_FRAME_DIM)
     y = O.add_uniform_noise(x, half, torch.Generator().manual_seed(0))

@@ -111,9 +111,6 @@ class History:
         self.buf[:, :-1] = self.buf[:, 1:].clone()
         self.buf[:, -1] = frame
 
-    def fill(self, env_ids: torch.Tensor, frame: torch.Tensor) -> None:
-        self.buf[env_ids] = frame[:, None].expand(-1, self.buf.shape[1], -1)
-
     def fill_masked(self, mask: torch.Tensor, frame: torch.Tensor) -> None:
         """Every slot of the envs where ``mask (N,)`` is True <- their row of ``frame (N, d)``."""
         torch.where(mask[:, None, None], frame[:, None], self.buf, out=self.buf)
