@@ -56,7 +56,7 @@ def instrument(env, acc: collections.Counter, counts: collections.Counter):
         orig = getattr(owner, meth)
 
         def wrapped(*a, __orig=orig, __name=name, **kw):
-            if depth[0]:  # nested (e.g. _update_reference inside _reset_envs): charge the outer one
+            if depth[0]:  # nested (e.g. _update_reference inside _reset_masked): charge the outer one
                 return __orig(*a, **kw)
             depth[0] += 1
             _sync(dev)
