@@ -65,6 +65,13 @@ def _torch_device(device: str | torch.device) -> torch.device:
     return dev
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (np.cross's axis handling costs more than the product here)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def subtree_mass(m: mujoco.MjModel, body_mass: np.ndarray) -> np.ndarray:
     """Subtree masses for given body masses (what mj_setConst stores in body_subtreemass)."""
     out = np.array(body_mass, dtype=np.float64)
@@ -115,6 +122,11 @@ class MjcBackend:
         m = self.mj_model
         self.default_body_mass = torch.tensor(m.body_mass[1:], dtype=torch.float32, device=self.device)
         self.default_body_com = torch.tensor(m.body_ipos[1:], dtype=torch.float32, device=self.device)
+        nb = ix.nb
+        self._raw = {
+            "cvel": np.zeros((N, nb, 6)), "tree_com": np.zeros((N, nb, 3)), "xipos": np.zeros((N, nb, 3)),
+            "ximat": np.zeros((N, nb, 3, 3)), "body_mass": np.tile(m.body_mass[1:], (N, 1)),
+        }
         self._jacp = np.zeros((3, ix.nv))
         self._jacr = np.zeros((3, ix.nv))
         self._f6 = np.zeros(6)
@@ -125,8 +137,8 @@ class MjcBackend:
 
     # ------------------------------------------------------------------ per-world pieces
     def _controller_inputs(self, i: int) -> None:
-        """State views and controller inputs of world i from its step1 results."""
-        m, d, ix, o = self.models[i], self.datas[i], self.idx, self._np
+        """Copy world i's step1 results into the stacked raw buffers (``_derive`` does the maths)."""
+        m, d, ix, o, r = self.models[i], self.datas[i], self.idx, self._np, self._raw
         o["qpos"][i] = d.qpos
         o["qvel"][i] = d.qvel
         o["time"][i] = d.time
@@ -137,20 +149,26 @@ class MjcBackend:
             o["foot_jac"][i, k, 3:] = self._jacr
             o["foot_pos"][i, k] = d.site_xpos[sid]
         mujoco.mj_subtreeVel(m, d)
-        r = ix.root_body
-        c = d.subtree_com[r]
-        o["com_pos"][i] = c
-        o["com_vel"][i] = d.subtree_linvel[r]
-        w = d.cvel[1:, :3]  # cvel = [omega; v at subtree_com of the tree root], world-aligned
-        o["body_ang_vel_w"][i] = w
-        o["body_lin_vel_w"][i] = d.cvel[1:, 3:] + np.cross(w, d.xpos[1:] - d.subtree_com[m.body_rootid[1:]])
+        o["com_pos"][i] = d.subtree_com[ix.root_body]
+        o["com_vel"][i] = d.subtree_linvel[ix.root_body]
+        r["cvel"][i] = d.cvel[1:]  # [omega; v at subtree_com of the tree root], world-aligned
+        r["tree_com"][i] = d.subtree_com[m.body_rootid[1:]]
+        r["xipos"][i] = d.xipos[1:]
+        r["ximat"][i] = d.ximat[1:].reshape(-1, 3, 3)
         o["body_pos_w"][i] = d.xpos[1:]
         o["body_quat_w"][i] = d.xquat[1:]
-        o["base_ang_vel_w"][i] = d.cvel[r, :3]
-        mass = m.body_mass[1:]
-        o["total_mass"][i] = mass.sum()
-        o["inertia_com"][i] = composite_inertia(
-            mass, d.xipos[1:], d.ximat[1:].reshape(-1, 3, 3), m.body_inertia[1:], c
+
+    def _derive(self) -> None:
+        """Body velocities, total mass and composite inertia of all worlds at once (vectorised)."""
+        o, r = self._np, self._raw
+        w = r["cvel"][..., :3]
+        lever = o["body_pos_w"] - r["tree_com"]
+        o["body_ang_vel_w"][:] = w
+        o["body_lin_vel_w"][:] = r["cvel"][..., 3:] + _cross(w, lever)
+        o["base_ang_vel_w"][:] = r["cvel"][:, self.idx.root_body - 1, :3]
+        o["total_mass"][:] = r["body_mass"].sum(axis=-1)
+        o["inertia_com"][:] = composite_inertia(
+            r["body_mass"], r["xipos"], r["ximat"], self.mj_model.body_inertia[1:], o["com_pos"]
         )
 
     def _contact_outputs(self, i: int) -> None:
@@ -189,6 +207,7 @@ class MjcBackend:
     def _refresh_all(self) -> None:
         for i in range(self.nworld):
             self._controller_inputs(i)
+        self._derive()
         self._push(self._STATE)
 
     def _forward_all(self) -> None:
@@ -215,6 +234,8 @@ class MjcBackend:
                 self._np[k][i] = 0.0
         if self._stale:
             self._forward_all()
+        else:
+            self._derive()
         self._push(self._STATE + self._CONTACT)
         if len(ids):
             self.ctrl[torch.as_tensor(ids, device=self.device)] = 0.0
@@ -287,6 +308,7 @@ class MjcBackend:
         for j, i in enumerate(ids):
             m = self.models[i]
             m.body_mass[1:] = a[j]
+            self._raw["body_mass"][i] = a[j]
             m.body_subtreemass[:] = subtree_mass(m, m.body_mass)
         self._stale = True
 
