@@ -172,7 +172,7 @@ def main() -> None:
     ap.add_argument("--iters", type=int, default=50)
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--no-compile", dest="compile", action="store_false", help="skip torch.compile")
-    ap.add_argument("--block-dims", type=int, nargs="+", default=[256],
+    ap.add_argument("--block-dims", type=int, nargs="+", default=[64],
                     help="CUDA block sizes to time the kernel with (first: used for the physics rows)")
     ap.add_argument("--layouts", nargs="+", default=["fused", "split", "split_rhs"],
                     choices=["split", "split_rhs", "fused"],

@@ -3,7 +3,8 @@
 # breakdown and profile, env throughput + PPO. Each section has its own time limit so that one
 # failure does not eat the call. SECTIONS picks a subset and order (default: all, in this order);
 # T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts, TP_EXTRA
-# extra throughput.py arguments (e.g. --skip-train).
+# extra throughput.py arguments (e.g. --skip-train), CTRL_SIZES / CTRL_EXTRA the controller
+# bench's sizes and extra arguments (e.g. --no-compile), BD_STEPS the breakdown's timed steps.
 #   OUT=/some/dir bash bench/gpu_suite.sh                       (on the device machine, after staging; ~10 min)
 #   OUT=/some/dir SECTIONS="controller breakdown" bash bench/gpu_suite.sh
 set -u
@@ -17,8 +18,8 @@ for s in $SECTIONS; do
   case $s in
     physics) run ${T_PHYSICS:-150} physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 16384 --steps 20 --warmup 3 --out "$OUT/physics.json" ;;
     check_cuda) run ${T_CHECK:-90} check_cuda python3 bench/check_cuda.py --num-envs 256 --steps 50 ;;
-    controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes 4096 8192 16384 --iters 30 --block-dims ${BLOCK_DIMS:-256 64 32} --out "$OUT/controller.json" ;;
-    breakdown) run ${T_BREAKDOWN:-90} breakdown python3 bench/step_breakdown.py --device cuda --num-envs 8192 --steps 30 --out "$OUT/breakdown.json" ;;
+    controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes ${CTRL_SIZES:-4096 8192 16384} --iters 30 --block-dims ${BLOCK_DIMS:-64 256 32} ${CTRL_EXTRA:-} --out "$OUT/controller.json" ;;
+    breakdown) run ${T_BREAKDOWN:-90} breakdown python3 bench/step_breakdown.py --device cuda --num-envs 8192 --steps ${BD_STEPS:-30} --out "$OUT/breakdown.json" ;;
     profile) run 60 profile python3 bench/profile_step.py --device cuda --num-envs 8192 ;;
     throughput) run ${T_THROUGHPUT:-170} throughput python3 bench/throughput.py --device cuda --num-envs ${TP_SIZES:-4096 8192 16384} --iters 2 --steps 50 ${TP_EXTRA:-} --out "$OUT/throughput.json" ;;
     *) echo "unknown section $s" ;;

@@ -156,3 +156,38 @@ def test_overflow_and_bad_inputs():
         make_backend("warp", 1, nconmax=0)
     with pytest.raises(TypeError, match="unknown option"):
         make_backend("warp", 1, foo=1)
+
+
+def test_masked_reset_matches_mujoco_warp_reset_data():
+    """Our masked reset kernel (+ step1) against mujoco_warp's own reset_data on a stepped state:
+    the reset worlds evolve identically afterwards, the other worlds are untouched."""
+    import mujoco_warp as mjw
+    import warp as wp
+
+    q, v = states(np.random.default_rng(3))
+    ours, ref = make_backend("warp", N, device="cpu"), make_backend("warp", N, device="cpu")
+    for b in (ours, ref):
+        b.reset(torch.arange(N), torch.tensor(q), torch.tensor(v))
+        b.set_substep_hook(pd_hook)
+        b.step(20)  # non-zero time, warm start, ctrl, contacts
+    mask = torch.tensor([True, False, True])
+    q1, v1 = torch.tensor(np.tile(C.DEFAULT_QPOS, (N, 1)), dtype=torch.float32), torch.zeros(N, 29)
+    keep_q, keep_t = ours.qpos[1].clone(), ours.time[1].clone()
+    ours.reset_masked(mask, q1, v1)
+    with ref._ordered():  # the reference: mujoco_warp's reset_data, then the rows, then step1
+        m = wp.zeros(N, dtype=bool)
+        wp.to_torch(m).copy_(mask)
+        mjw.reset_data(ref.m, ref.d, reset=m)
+        ref.qpos[mask], ref.qvel[mask] = q1[mask], v1[mask]
+        ref.foot_wrench[mask], ref.body_contact_force[mask] = 0.0, 0.0
+        ref._step1()
+    torch.testing.assert_close(ours.qpos[1], keep_q, rtol=0, atol=0)
+    torch.testing.assert_close(ours.time[1], keep_t, rtol=0, atol=0)
+    assert torch.all(ours.time[mask] == 0) and torch.all(ours.ctrl[mask] == 0)
+    for name in ("qpos", "qvel", "foot_jac", "qfrc_bias", "com_pos", "foot_wrench"):
+        torch.testing.assert_close(getattr(ours, name)[mask], getattr(ref, name)[mask], msg=name)
+    for b in (ours, ref):
+        b.step(10)
+    for name in ("qpos", "qvel", "foot_wrench"):
+        torch.testing.assert_close(getattr(ours, name)[mask], getattr(ref, name)[mask], atol=1e-5, rtol=1e-5,
+                                   msg=name)  # fmt: skip

@@ -47,10 +47,11 @@ class CentroidalWarp:
     clipped to the torque limits with ``clip_ctrl=True`` and also into ``ctrl_copy`` when given.
     Outputs are exposed as torch views via ``out()``.
 
-    ``layout``: ``"fused"`` (default, the layout timed on a GPU so far: one kernel, one thread per
-    world), ``"split"`` (three kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``)
-    or ``"split_rhs"`` (four kernels: 90 / 7 / 1 / 23). ``block_dim``: CUDA
-    threads per block of every launch (Warp's default 256).
+    ``layout``: ``"fused"`` (default: one kernel, one thread per world), ``"split"`` (three
+    kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``) or ``"split_rhs"`` (four
+    kernels: 90 / 7 / 1 / 23). ``block_dim``: CUDA threads per block of every launch (default 64:
+    fused at 64 took 0.043 ms per tick against 0.109 at Warp's usual 256, H100, 8192 worlds,
+    faster than either split layout; docs/PERF.md).
     """
 
     def __init__(
@@ -60,7 +61,7 @@ class CentroidalWarp:
         device: str = "cpu",
         K_P=None,
         K_D=None,
-        block_dim: int = 256,
+        block_dim: int = 64,
         layout: str = "fused",
     ):
         if block_dim < 1:

@@ -62,46 +62,51 @@ class MotionTensors:
         self.fps = float(clip.fps)
         self.num_frames = T
         self.duration = (T - 1) / self.fps
-        self.joint_pos = t(clip.joint_pos)
-        self.joint_vel = t(clip.joint_vel)
-        self.body_pos_w = t(clip.body_pos_w)
-        self.body_quat_w = t(clip.body_quat_w)
-        self.body_lin_vel_w = t(clip.body_lin_vel_w)
-        self.body_ang_vel_w = t(clip.body_ang_vel_w)
-        self.contact = t(clip.contact)
-        for name in (
-            "joint_pos",
-            "joint_vel",
-            "body_pos_w",
-            "body_quat_w",
-            "body_lin_vel_w",
-            "body_ang_vel_w",
-        ):
-            if not bool(torch.isfinite(getattr(self, name)).all()):
+        fields = {
+            "joint_pos": t(clip.joint_pos), "joint_vel": t(clip.joint_vel), "body_pos_w": t(clip.body_pos_w),
+            "body_lin_vel_w": t(clip.body_lin_vel_w), "body_ang_vel_w": t(clip.body_ang_vel_w),
+            "body_quat_w": t(clip.body_quat_w),
+        }  # fmt: skip
+        for name, x in fields.items():
+            if not bool(torch.isfinite(x).all()):
                 raise ValueError(f"motion clip field {name} contains non-finite values")
+        # One (T, D) table: ``sample`` gathers two rows per env and interpolates them in a handful of
+        # kernels (it runs twice per env step on all envs); the fields are views into it.
+        self._shapes = {k: tuple(x.shape[1:]) for k, x in fields.items()}
+        self._frames = torch.cat([x.reshape(T, -1) for x in fields.values()], dim=1).contiguous()
+        self._nquat = int(np.prod(self._shapes["body_quat_w"]))  # the quaternions are the last columns
+        for name, x in self._split(self._frames).items():
+            setattr(self, name, x)
+        self.contact = t(clip.contact)
+
+    def _split(self, rows: torch.Tensor) -> dict[str, torch.Tensor]:
+        out, c = {}, 0
+        for name, shape in self._shapes.items():
+            n = int(np.prod(shape))
+            out[name] = rows[:, c : c + n].view(rows.shape[0], *shape)
+            c += n
+        return out
 
     def sample(self, time_s: torch.Tensor) -> RefState:
         f = (time_s.clamp(0.0, self.duration) * self.fps).clamp(0.0, self.num_frames - 1)
         i0 = f.floor().long().clamp(max=self.num_frames - 2)
-        a = (f - i0.float()).clamp(0.0, 1.0)
-        i1 = i0 + 1
-
-        def lerp(x: torch.Tensor) -> torch.Tensor:
-            w = a.view(-1, *([1] * (x.dim() - 1)))
-            return x[i0] * (1.0 - w) + x[i1] * w
-
-        q0, q1 = self.body_quat_w[i0], self.body_quat_w[i1]
-        sign = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -1.0, 1.0)
-        w = a.view(-1, 1, 1)
+        a = (f - i0.float()).clamp(0.0, 1.0)[:, None]
+        x0, x1 = self._frames[i0], self._frames[i0 + 1]
+        x = x0 * (1.0 - a) + x1 * a  # linear interpolation of every field
+        nq = self._nquat
+        q0, q1 = x0[:, -nq:].view(-1, nq // 4, 4), x1[:, -nq:].view(-1, nq // 4, 4)
+        sign = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -1.0, 1.0)  # shorter arc
+        w = a[:, :, None]
         quat = normalize(q0 * (1.0 - w) + sign * q1 * w)
-        contact = torch.where(a[:, None] < 0.5, self.contact[i0], self.contact[i1])
+        contact = torch.where(a < 0.5, self.contact[i0], self.contact[i0 + 1])
+        parts = self._split(x)
         return RefState(
-            joint_pos=lerp(self.joint_pos),
-            joint_vel=lerp(self.joint_vel),
-            body_pos_w=lerp(self.body_pos_w),
+            joint_pos=parts["joint_pos"],
+            joint_vel=parts["joint_vel"],
+            body_pos_w=parts["body_pos_w"],
             body_quat_w=quat,
-            body_lin_vel_w=lerp(self.body_lin_vel_w),
-            body_ang_vel_w=lerp(self.body_ang_vel_w),
+            body_lin_vel_w=parts["body_lin_vel_w"],
+            body_ang_vel_w=parts["body_ang_vel_w"],
             contact=contact,
         )
 

@@ -118,7 +118,13 @@ class WarpBackend:
         self.default_body_mass = self._body_mass[0, 1:].clone()
         self.default_body_com = self._body_ipos[0, 1:].clone()
         self.total_mass = self._body_mass[:, 1:].sum(-1)
-        self._reset_mask = wp.zeros(N, dtype=bool)
+        # persistent inputs of the (captured) masked reset
+        self._reset_wp = {
+            "mask": wp.zeros(N, dtype=bool), "qpos": wp.zeros((N, ix.nq), dtype=float),
+            "qvel": wp.zeros((N, nv), dtype=float),
+        }
+        self._reset_in = {k: t(a) for k, a in self._reset_wp.items()}
+        self._reset_graph = None
 
     @contextlib.contextmanager
     def _ordered(self):
@@ -223,40 +229,55 @@ class WarpBackend:
         self.ctrl.copy_(u)
 
     def reset(self, env_ids, qpos, qvel) -> None:
-        """mujoco_warp reset_data for ``env_ids``, then their qpos/qvel; step1 for all worlds."""
+        """Reset ``env_ids`` to rows of ``qpos (len, nq)`` / ``qvel (len, nv)`` (host-validated);
+        step1 for all worlds (the masked path below)."""
         ids = as_env_ids(env_ids, self.nworld)
         q = torch.as_tensor(as_array(qpos, (len(ids), self.idx.nq), "qpos"), dtype=torch.float32)
         v = torch.as_tensor(as_array(qvel, (len(ids), self.idx.nv), "qvel"), dtype=torch.float32)
         if not len(ids):
             return
         tid = torch.as_tensor(ids, device=self.device)
-        with self._ordered():
-            mask = wp.to_torch(self._reset_mask)
-            mask.zero_()
-            mask[tid] = True
-            mjw.reset_data(self.m, self.d, reset=self._reset_mask)
-            self.qpos[tid] = q.to(self.device)
-            self.qvel[tid] = v.to(self.device)
-            self.foot_wrench[tid] = 0.0
-            self.body_contact_force[tid] = 0.0
-            self._step1()
+        mask = torch.zeros(self.nworld, dtype=torch.bool, device=self.device)
+        mask[tid] = True
+        qf, vf = self.qpos.clone(), self.qvel.clone()
+        qf[tid], vf[tid] = q.to(self.device), v.to(self.device)
+        self.reset_masked(mask, qf, vf)
 
     def reset_masked(self, mask: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
-        """Device-side reset (no host sync): worlds where ``mask (N,)`` is True get mujoco_warp's
-        ``reset_data`` and then their rows of ``qpos (N, nq)`` / ``qvel (N, nv)`` (float32, on the
-        backend's device; other rows are ignored); one step1 for all worlds. Values are not
-        validated on the host: a non-finite state shows up in ``check()`` and in the env's
-        physics-failure termination of the next step."""
+        """Device-side reset (no host sync): worlds where ``mask (N,)`` is True get their rows of
+        ``qpos (N, nq)`` / ``qvel (N, nv)`` (float32, on the backend's device; other rows are
+        ignored) and zero time, warm start, controls, applied forces and contact outputs
+        (``K.masked_reset_kernel``); then one step1 for all worlds. On cuda the kernel + step1 are
+        one captured CUDA graph reading persistent input buffers (mujoco_warp's own
+        ``reset_data`` builds its kernels on every call: ~5 ms of host time per reset). Values
+        are not validated on the host: a non-finite state shows up in ``check()`` and in the
+        env's physics-failure termination of the next step."""
         check_masked_state(self, mask, qpos, qvel)
         with self._ordered():
-            wp.to_torch(self._reset_mask).copy_(mask)
-            mjw.reset_data(self.m, self.d, reset=self._reset_mask)
-            m1 = mask[:, None]
-            torch.where(m1, qpos, self.qpos, out=self.qpos)
-            torch.where(m1, qvel, self.qvel, out=self.qvel)
-            self.foot_wrench.masked_fill_(m1[:, :, None], 0.0)
-            self.body_contact_force.masked_fill_(m1, 0.0)
-            self._step1()
+            self._reset_in["mask"].copy_(mask)
+            self._reset_in["qpos"].copy_(qpos)
+            self._reset_in["qvel"].copy_(qvel)
+            if self.wp_device.is_cpu or not self.cfg.graph:
+                self._reset_and_step1()
+                return
+            if self._reset_graph is None:
+                self._reset_and_step1()  # warm-up: loads the modules; this call's reset
+                with torch.cuda.stream(wp.stream_to_torch(self.wp_device.stream)):
+                    with wp.ScopedCapture(device=self.wp_device, stream=self.wp_device.stream) as cap:
+                        self._reset_and_step1()
+                self._reset_graph = cap.graph
+            else:
+                wp.capture_launch(self._reset_graph, stream=self.wp_device.stream)
+
+    def _reset_and_step1(self) -> None:
+        d, r, o = self.d, self._reset_wp, self._wp
+        wp.launch(
+            K.masked_reset_kernel, dim=self.nworld,
+            inputs=[r["mask"], r["qpos"], r["qvel"]],
+            outputs=[d.qpos, d.qvel, d.time, d.qacc_warmstart, d.ctrl, d.act, d.qfrc_applied, d.xfrc_applied,
+                     o["foot_wrench"], o["body_contact_force"]],
+        )  # fmt: skip
+        self._step1()
 
     def check(self) -> torch.Tensor:
         """Host-side health check: raise SimOverflowError on buffer overflow; return NaN worlds."""

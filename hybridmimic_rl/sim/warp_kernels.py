@@ -156,3 +156,47 @@ def contact_wrench_kernel(
             for i in range(3):
                 wp.atomic_add(foot_wrench, w, k, i, force[i])
                 wp.atomic_add(foot_wrench, w, k, 3 + i, tq[i])
+
+
+@wp.kernel(enable_backward=False)
+def masked_reset_kernel(
+    mask: wp.array[bool],
+    qpos_in: wp.array2d[float],
+    qvel_in: wp.array2d[float],
+    # out (mujoco_warp Data and the backend's contact buffers)
+    qpos: wp.array2d[float],
+    qvel: wp.array2d[float],
+    time: wp.array[float],
+    qacc_warmstart: wp.array2d[float],
+    ctrl: wp.array2d[float],
+    act: wp.array2d[float],
+    qfrc_applied: wp.array2d[float],
+    xfrc_applied: wp.array2d[wp.spatial_vector],
+    foot_wrench: wp.array3d[float],
+    body_contact_force: wp.array2d[float],
+):
+    """Worlds with ``mask[w]``: state := (qpos_in, qvel_in), time, warm start, controls, applied
+    forces and contact outputs := 0.  This is the part of mujoco_warp's ``reset_data`` that the
+    next ``step1`` does not recompute (kinematics, contacts and constraint rows are rebuilt there);
+    one module-level kernel, so that the reset can live in a captured CUDA graph."""
+    w = wp.tid()
+    if not mask[w]:
+        return
+    for i in range(qpos.shape[1]):
+        qpos[w, i] = qpos_in[w, i]
+    for i in range(qvel.shape[1]):
+        qvel[w, i] = qvel_in[w, i]
+        qacc_warmstart[w, i] = 0.0
+        qfrc_applied[w, i] = 0.0
+    time[w] = 0.0
+    for i in range(ctrl.shape[1]):
+        ctrl[w, i] = 0.0
+    for i in range(act.shape[1]):
+        act[w, i] = 0.0
+    for b in range(xfrc_applied.shape[1]):
+        xfrc_applied[w, b] = wp.spatial_vector()
+    for k in range(foot_wrench.shape[1]):
+        for i in range(foot_wrench.shape[2]):
+            foot_wrench[w, k, i] = 0.0
+    for b in range(body_contact_force.shape[1]):
+        body_contact_force[w, b] = 0.0
