@@ -13,7 +13,7 @@ SECTIONS=${SECTIONS:-"physics check_cuda controller breakdown throughput"}
 export PYTHONUNBUFFERED=1 NCCL_NVLS_ENABLE=0
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 date -u +%Y-%m-%dT%H:%MZ >> "$OUT/gpu.txt"
-run() { local t=$1 name=$2; shift 2; echo "=== $name ($(date -u +%T))"; timeout "$t" "$@" 2>&1 | tee "$OUT/$name.log" | grep -v "^Warp\|^Module" | tail -60; }
+run() { local t=$1 name=$2; shift 2; echo "=== $name ($(date -u +%T))"; timeout "$t" "$@" 2>&1 | tee "$OUT/$name.log" | grep -v "^Warp\|^Module\|limit reached\|To disable the print warning\|UserWarning\|originates\|warn_once\|^ *File \|^ *p = _param\|^$" | tail -60; }
 for s in $SECTIONS; do
   case $s in
     physics) run ${T_PHYSICS:-150} physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 16384 --steps 20 --warmup 3 --out "$OUT/physics.json" ;;
