@@ -47,7 +47,7 @@ CPU_PROFILE: dict[str, str] = {
     # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
     # torque-limit penalties of the noise outweigh the tracking terms (the step reward is negative).
     "actor.distribution_cfg.init_std": "0.3",
-    # The default run ends by itself in about 6 minutes (153.6 k env steps; measured 5 min 42 s).
+    # The default run ends by itself in about 4 minutes (153.6 k env steps; measured 4 min 04 s).
     "max_iterations": "100",
 }
 _SHORTCUTS = {"num_envs": "env.num_envs", "backend": "env.backend", "seed": "env.seed"}
