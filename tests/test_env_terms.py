@@ -44,6 +44,10 @@ def test_quaternion_helpers_match_scipy():
     R_ = Rotation.from_quat(xyzw)
     np.testing.assert_allclose(M.quat_apply(q, v).numpy(), R_.apply(v.numpy()), atol=1e-12)
     np.testing.assert_allclose(M.quat_to_matrix(q).numpy(), R_.as_matrix(), atol=1e-12)
+    prod = (R_ * Rotation.from_quat(np.roll(xyzw, 2, 0))).as_quat()[:, [3, 0, 1, 2]]
+    qq = M.quat_mul(q, torch.roll(q, 2, 0)).numpy()
+    np.testing.assert_allclose(np.abs((qq * prod).sum(-1)), 1.0, atol=1e-12)  # a * b = scipy's a * b
+    np.testing.assert_allclose(np.linalg.norm(qq, axis=-1), 1.0, atol=1e-12)
     m = R_.as_matrix()
     np.testing.assert_allclose(M.rot6d(q).numpy(), np.concatenate([m[:, :, 0], m[:, :, 1]], -1), atol=1e-12)
     b = torch.roll(q, 1, 0)

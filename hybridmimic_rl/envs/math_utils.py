@@ -33,22 +33,11 @@ def quat_apply_inverse(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 
 
 def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
-    """Rotation matrix ``(..., 3, 3)`` of a unit quaternion."""
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        [
-            1 - 2 * (y * y + z * z),
-            2 * (x * y - w * z),
-            2 * (x * z + w * y),
-            2 * (x * y + w * z),
-            1 - 2 * (x * x + z * z),
-            2 * (y * z - w * x),
-            2 * (x * z - w * y),
-            2 * (y * z + w * x),
-            1 - 2 * (x * x + y * y),
-        ],
-        dim=-1,
-    ).reshape(q.shape[:-1] + (3, 3))
+    """Rotation matrix ``(..., 3, 3)`` of a unit quaternion: its columns are ``R(q) e_i``, rotated
+    with :func:`quat_apply` in one batched call (~10 kernels instead of ~40 for the 9-entry form)."""
+    eye = torch.eye(3, dtype=q.dtype, device=q.device)
+    cols = quat_apply(q.unsqueeze(-2).expand(q.shape[:-1] + (3, 4)), eye.expand(q.shape[:-1] + (3, 3)))
+    return cols.transpose(-1, -2)
 
 
 def rot6d(q: torch.Tensor) -> torch.Tensor:
