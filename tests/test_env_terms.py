@@ -372,3 +372,38 @@ def test_controller_noise_ranges():
     for t in (noise.mass, noise.inertia, noise.jacobian):
         assert 0.98 <= float(t.min()) and float(t.max()) <= 1.02 and float(t.std()) > 0.005
     assert float(noise.r_offset.abs().max()) <= 0.02
+
+
+def test_motion_tensors_sample_matches_numpy_interpolation():
+    """Reference at arbitrary times against a float64 numpy re-derivation: linear interpolation of
+    every field between the neighbouring frames, normalised lerp along the shorter arc for the
+    quaternions, the nearer frame's contact labels; times outside the clip are clamped."""
+    from hybridmimic_rl.envs.commands import MotionTensors
+    from hybridmimic_rl.motion.library import load_motion
+
+    clip = load_motion("walk")
+    mt = MotionTensors(clip, torch.device("cpu"))
+    T_ = clip.joint_pos.shape[0]
+    rng = np.random.default_rng(0)
+    edges = [0.0, mt.duration, -1.0, mt.duration + 2.0, 3.0 / clip.fps, 3.4 / clip.fps, 3.6 / clip.fps]
+    t = np.concatenate([rng.uniform(0.0, mt.duration, 40), edges])
+    ref = mt.sample(torch.tensor(t, dtype=torch.float32))
+    f = np.clip(t, 0.0, mt.duration) * clip.fps
+    i0 = np.minimum(np.floor(f).astype(int), T_ - 2)
+    a = np.clip(f - i0, 0.0, 1.0)
+
+    def lerp(x):
+        x = np.asarray(x, dtype=np.float64)
+        w = a.reshape(-1, *([1] * (x.ndim - 1)))
+        return x[i0] * (1 - w) + x[i0 + 1] * w
+
+    for name in ("joint_pos", "joint_vel", "body_pos_w", "body_lin_vel_w", "body_ang_vel_w"):
+        want = lerp(getattr(clip, name))
+        np.testing.assert_allclose(getattr(ref, name).numpy(), want, atol=2e-4, err_msg=name)
+    q0, q1 = clip.body_quat_w[i0].astype(np.float64), clip.body_quat_w[i0 + 1].astype(np.float64)
+    q1 = np.where((q0 * q1).sum(-1, keepdims=True) < 0, -q1, q1)
+    q = q0 * (1 - a[:, None, None]) + q1 * a[:, None, None]
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    np.testing.assert_allclose(ref.body_quat_w.numpy(), q, atol=2e-5)  # float32 times: a is good to ~3e-5
+    nearer = np.where(a[:, None] < 0.5, clip.contact[i0], clip.contact[i0 + 1])
+    np.testing.assert_array_equal(ref.contact.numpy(), nearer)

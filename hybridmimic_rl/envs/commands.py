@@ -88,17 +88,17 @@ class MotionTensors:
         return out
 
     def sample(self, time_s: torch.Tensor) -> RefState:
-        f = (time_s.clamp(0.0, self.duration) * self.fps).clamp(0.0, self.num_frames - 1)
-        i0 = f.floor().long().clamp(max=self.num_frames - 2)
-        a = (f - i0.float()).clamp(0.0, 1.0)[:, None]
+        f = time_s.clamp(0.0, self.duration) * self.fps
+        i0 = f.long().clamp_(max=self.num_frames - 2)  # floor (f >= 0)
+        a = (f - i0).clamp_(0.0, 1.0)[:, None]
         x0, x1 = self._frames[i0], self._frames[i0 + 1]
-        x = x0 * (1.0 - a) + x1 * a  # linear interpolation of every field
+        x = torch.lerp(x0, x1, a)  # linear interpolation of every field
         nq = self._nquat
         q0, q1 = x0[:, -nq:].view(-1, nq // 4, 4), x1[:, -nq:].view(-1, nq // 4, 4)
-        sign = torch.where((q0 * q1).sum(-1, keepdim=True) < 0, -1.0, 1.0)  # shorter arc
         w = a[:, :, None]
-        quat = normalize(q0 * (1.0 - w) + sign * q1 * w)
-        contact = torch.where(a < 0.5, self.contact[i0], self.contact[i0 + 1])
+        w1 = torch.copysign(w, (q0 * q1).sum(-1, keepdim=True))  # -w: take the shorter arc
+        quat = normalize(q0 * (1.0 - w) + q1 * w1)
+        contact = self.contact[i0 + (a[:, 0] >= 0.5)]
         parts = self._split(x)
         return RefState(
             joint_pos=parts["joint_pos"],
