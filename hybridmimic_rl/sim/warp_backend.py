@@ -239,7 +239,8 @@ class WarpBackend:
         tid = torch.as_tensor(ids, device=self.device)
         mask = torch.zeros(self.nworld, dtype=torch.bool, device=self.device)
         mask[tid] = True
-        qf, vf = self.qpos.clone(), self.qvel.clone()
+        qf = torch.zeros_like(self.qpos)  # rows outside the mask are ignored
+        vf = torch.zeros_like(self.qvel)
         qf[tid], vf[tid] = q.to(self.device), v.to(self.device)
         self.reset_masked(mask, qf, vf)
 
