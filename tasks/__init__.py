@@ -1,10 +1,11 @@
 """Task registry: ``T1-<Motion>-<Variant>`` (+ ``-Play``) -> (env config, agent config).
 
-Motions: the built-in clips (Walk, Sidestep, Backstep, Kick, WalkToKneel, RunCircle, Jump);
+Motions: the built-in clips (the paper's Walk, Sidestep, Backstep, Kick, WalkToKneel, RunCircle,
+Jump, and ArmWave, the standing clip of the CPU training profile);
 variants: BeyondMimic, Hybrid, Hybrid-FCS, Hybrid-FCS-RTC (paper Sec. V (i)-(iv)). ``-Play``
 twins disable every randomisation and early termination and start at phase 0.
 
-* :func:`list_tasks` - all 56 ids.
+* :func:`list_tasks` - all 64 ids.
 * :func:`get_cfgs` - ``(MimicEnvCfg, RunnerCfg)``; the agent config is the rsl-rl 5.5.1 runner
   config (Table IV) as a dataclass (``hybridmimic_rl.rl.config.runner_dict`` gives the dict).
 * :func:`make` - ``MimicEnv`` with overrides: ``motion=PATH`` (any clip file), top-level fields

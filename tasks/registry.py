@@ -16,6 +16,7 @@ MOTIONS: dict[str, str] = {
     "WalkToKneel": "walk_to_kneel",
     "RunCircle": "run_circle",
     "Jump": "jump",
+    "ArmWave": "arm_wave",  # not from the paper: the CPU training profile's clip
 }
 VARIANTS: dict[str, str] = {
     "BeyondMimic": "beyondmimic",

@@ -282,7 +282,8 @@ def test_joint_limits_reported(clip, tmp_path):
 
 
 def test_library_names_and_errors(tmp_path):
-    assert BUILTIN_MOTIONS == ("walk", "sidestep", "backstep", "kick", "walk_to_kneel", "run_circle", "jump")
+    paper = ("walk", "sidestep", "backstep", "kick", "walk_to_kneel", "run_circle", "jump")
+    assert BUILTIN_MOTIONS == (*paper, "arm_wave")  # + the CPU profile's standing clip
     assert BUILTIN_DURATIONS["walk"] == 7.0 and BUILTIN_DURATIONS["sidestep"] == 6.5
     assert set(BUILTIN_DURATIONS) == set(BUILTIN_MOTIONS)
     assert motion_path("kick") == MOTION_DIR / "kick.npz" and MOTION_DIR.name == "motions"

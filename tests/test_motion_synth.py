@@ -8,7 +8,7 @@ import pytest
 
 from hybridmimic_rl.motion.ik import FrameSpec, IKConfig, WholeBodyIK
 from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, motion_path
-from hybridmimic_rl.motion.synth import BUILDERS, synthesize
+from hybridmimic_rl.motion.synth import BUILDERS, JOINT_SPACE, synthesize
 from hybridmimic_rl.motion.synth.com import (
     GRAVITY,
     HeightProfile,
@@ -21,7 +21,29 @@ from robots.t1.constants import DEFAULT_QPOS, T1_XML
 
 
 def test_builders_cover_the_library():
-    assert tuple(BUILDERS) == BUILTIN_MOTIONS
+    assert (*BUILDERS, *JOINT_SPACE) == BUILTIN_MOTIONS
+
+
+def test_arm_wave_stands_still_and_matches_the_stored_clip():
+    """The CPU profile's clip: root fixed in the home pose, only the arm joints move, the quality
+    gates pass (feet flat, no slip, ZMP inside the support), and the stored file is this clip."""
+    from hybridmimic_rl.motion.clip import clip_from_trajectory, load_clip
+    from hybridmimic_rl.motion.quality import run_gates
+    from robots.t1.constants import JOINT_NAMES
+
+    root_pos, root_quat, q, fps = JOINT_SPACE["arm_wave"]()
+    np.testing.assert_array_equal(root_pos, np.tile(DEFAULT_QPOS[:3], (len(q), 1)))
+    np.testing.assert_array_equal(root_quat, np.tile(DEFAULT_QPOS[3:7], (len(q), 1)))
+    moving = {JOINT_NAMES[i] for i in np.flatnonzero(np.ptp(q, axis=0) > 0)}
+    assert moving == {f"{s}_{j}" for s in ("Left", "Right") for j in ("Shoulder_Pitch", "Elbow_Pitch")}
+    np.testing.assert_array_equal(q[0], DEFAULT_QPOS[7:])
+    clip = clip_from_trajectory(root_pos, root_quat, q, fps, JOINT_NAMES)
+    assert clip.contact.all()  # both feet in contact throughout
+    qpos = np.concatenate([root_pos, root_quat, q], 1)
+    gates = run_gates(qpos, fps, clip.contact, duration=6.0, speed=True)
+    assert all(g.passed for g in gates), [str(g) for g in gates]
+    stored = load_clip(motion_path("arm_wave"))
+    np.testing.assert_allclose(stored.joint_pos, q, atol=1e-6)
 
 
 def test_min_jerk_and_bump_have_flat_ends():

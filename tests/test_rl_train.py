@@ -9,6 +9,7 @@ import torch
 from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
 from hybridmimic_rl.rl.overrides import OverrideError
 from hybridmimic_rl.rl.train_cli import build_setup, run_training
+from robots.t1 import constants as C
 
 TASK = "T1-Walk-Hybrid"
 
@@ -197,7 +198,17 @@ def test_overrides_are_typed_and_cpu_profile_applies():
     assert g.env_cfg.num_envs == 8192 and g.agent_cfg.actor.hidden_dims == (1024, 512, 256, 256)
     assert g.agent_cfg.actor.distribution_cfg.init_std == 1.0 and g.agent_cfg.algorithm.schedule == "adaptive"
     assert g.agent_cfg.algorithm.learning_rate == 1e-3 and g.agent_cfg.max_iterations == 15000
-    assert build_setup([], cuda=False).opts.task == "T1-Walk-Hybrid"
+    # no task on a CPU-only machine: the embedded default with the CPU demo settings on top
+    e = build_setup([], cuda=False)
+    assert e.opts.task == "T1-ArmWave-BeyondMimic" and e.env_cfg.command.motion == "arm_wave"
+    assert e.agent_cfg.algorithm.entropy_coef == 0.0 and e.agent_cfg.max_iterations == 250
+    np.testing.assert_allclose(e.env_cfg.actions.joint_pos_scale, 10 * C.ACTION_SCALE_BEYONDMIMIC, rtol=1e-5)
+    assert e.env_cfg.backend == "mjc" and e.env_cfg.num_envs == 64
+    # a task given on the CPU: the CPU sizes only, the task's own action scale and entropy bonus
+    assert s.agent_cfg.algorithm.entropy_coef == 0.005
+    np.testing.assert_allclose(s.env_cfg.actions.joint_pos_scale, C.ACTION_SCALE_BEYONDMIMIC, rtol=1e-6)
+    u = build_setup(["algorithm.entropy_coef=0.01"], cuda=False)  # user wins over the demo too
+    assert u.agent_cfg.algorithm.entropy_coef == 0.01 and u.agent_cfg.max_iterations == 250
 
 
 def test_ctrl_c_on_train_py_leaves_a_complete_checkpoint(tmp_path, clip):

@@ -14,7 +14,7 @@ from hybridmimic_rl.motion import clip_from_trajectory, save_clip
 from hybridmimic_rl.rl.config import runner_dict
 from robots.t1 import constants as C
 
-MOTIONS = ("Walk", "Sidestep", "Backstep", "Kick", "WalkToKneel", "RunCircle", "Jump")
+MOTIONS = ("Walk", "Sidestep", "Backstep", "Kick", "WalkToKneel", "RunCircle", "Jump", "ArmWave")
 VARIANTS = ("BeyondMimic", "Hybrid", "Hybrid-FCS", "Hybrid-FCS-RTC")
 
 
@@ -36,7 +36,7 @@ def clip_file(tmp_path_factory):
 def test_ids():
     ids = tasks.list_tasks()
     base = [f"T1-{m}-{v}" for m in MOTIONS for v in VARIANTS]
-    assert len(ids) == 56 and len(set(ids)) == 56
+    assert len(ids) == 64 and len(set(ids)) == 64  # 8 motions x 4 variants x {train, play}
     assert set(ids) == set(base) | {b + "-Play" for b in base}
     out = subprocess.run([sys.executable, "-m", "tasks"], capture_output=True, text=True, check=True).stdout
     assert out.split() == ids

@@ -20,6 +20,7 @@ BUILTIN_MOTIONS: tuple[str, ...] = (
     "walk_to_kneel",
     "run_circle",
     "jump",
+    "arm_wave",  # not from the paper: the standing clip of the CPU training profile
 )
 BUILTIN_DURATIONS: dict[str, float] = {  # seconds
     "walk": 7.0,
@@ -29,6 +30,7 @@ BUILTIN_DURATIONS: dict[str, float] = {  # seconds
     "walk_to_kneel": 10.0,
     "run_circle": 10.0,
     "jump": 10.0,
+    "arm_wave": 6.0,
 }
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MOTION_DIR = REPO_ROOT / "data" / "motions"

@@ -6,10 +6,12 @@ sets a field of the task's env config (``MimicEnvCfg``), any other dotted key a 
 agent (runner/PPO) config, e.g. ``algorithm.learning_rate=3e-4``, ``actor.hidden_dims=[256,128]``
 or ``num_steps_per_env=32``.  Types come from the config dataclasses.
 
-Defaults: with CUDA, ``device=cuda backend=warp`` and the task's own sizes; without CUDA a
-CPU profile (:data:`CPU_PROFILE`: mjc backend, 64 envs, a [256,128,128] network, one minibatch,
-initial action std 0.3, 100 iterations) on the task ``T1-Walk-Hybrid`` unless
-given — each profile entry is only applied where the user did not set that key.
+Defaults: with CUDA, ``device=cuda backend=warp`` and the task's own sizes (``T1-Kick-Hybrid``
+unless given); without CUDA a CPU profile (:data:`CPU_PROFILE`: mjc backend, 64 envs, a
+[256,128,128] network, one minibatch, initial action std 0.3, 100 iterations), and when no task is
+given the embedded default ``T1-ArmWave-BeyondMimic`` with :data:`CPU_DEMO` (joint action scale
+x 10, no entropy bonus, 250 iterations), the CPU run that visibly learns. Each profile entry is
+only applied where the user did not set that key.
 """
 
 from __future__ import annotations
@@ -26,15 +28,14 @@ import torch
 from hybridmimic_rl.rl.checkpoint import load_checkpoint
 from hybridmimic_rl.rl.config import runner_dict
 from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, parse_value, set_by_path, to_plain
+from robots.t1 import constants as C
 
 DEFAULT_GPU_TASK = "T1-Kick-Hybrid"
-DEFAULT_CPU_TASK = "T1-Walk-Hybrid"
+DEFAULT_CPU_TASK = "T1-ArmWave-BeyondMimic"
 # Applied on CPU-only machines to keys the user did not set (the task config's sizes are GPU sizes).
-# Chosen from measured 30-100-iteration trials on 2 cores (docs/USAGE.md, "How much it learns on a
-# CPU"); none of them, this one included, beats a frozen policy by more than the noise within 10
-# minutes: at 1536 samples per iteration the PPO gradient of one iteration is indistinguishable from
-# noise (measured cosine ~0 between the gradients of independent rollouts), so this profile checks
-# the pipeline, it does not learn the motion.
+# At 1536 samples per iteration the paper's motions do not learn measurably on a CPU (docs/USAGE.md,
+# "How much it learns on a CPU": the policy gradient of one iteration is noise), so these are
+# pipeline-check sizes; CPU_DEMO below makes the default task one that does learn visibly.
 CPU_PROFILE: dict[str, str] = {
     "env.backend": "mjc",
     "env.device": "cpu",
@@ -47,8 +48,18 @@ CPU_PROFILE: dict[str, str] = {
     # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
     # torque-limit penalties of the noise outweigh the tracking terms (the step reward is negative).
     "actor.distribution_cfg.init_std": "0.3",
-    # The default run ends by itself in about 4 minutes (153.6 k env steps; measured 4 min 04 s).
     "max_iterations": "100",
+}
+# Also applied (to keys the user did not set) when no task is given on a CPU-only machine, i.e. for
+# the embedded default task: the arm-wave clip (a standing robot, stable open loop) with the joint
+# action scale x 10 (0.14-0.6 rad per unit instead of BeyondMimic's 0.014-0.06 for the T1, so that
+# std-0.3 exploration moves the arms visibly) and no entropy bonus (without a usable gradient it
+# only widens the noise). Measured: falls per 1k steps and tracking improve over a frozen policy
+# within ~100 iterations (docs/USAGE.md).
+CPU_DEMO: dict[str, str] = {
+    "env.actions.joint_pos_scale": "[" + ",".join(f"{10 * s:.6g}" for s in C.ACTION_SCALE_BEYONDMIMIC) + "]",
+    "algorithm.entropy_coef": "0.0",
+    "max_iterations": "250",  # 384 k env steps
 }
 _SHORTCUTS = {"num_envs": "env.num_envs", "backend": "env.backend", "seed": "env.seed"}
 
@@ -99,6 +110,7 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
             setattr(opts, key, parse_value(text, hints[key], key))
         else:
             agent_kv[key] = text  # a runner field (num_steps_per_env) or section.field
+    demo = not opts.task and not cuda
     if not opts.task:
         opts.task = DEFAULT_GPU_TASK if cuda else DEFAULT_CPU_TASK
     if opts.task not in tasks.list_tasks():
@@ -111,7 +123,7 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     if not opts.device:
         opts.device = "cuda" if cuda else "cpu"
     profile = (
-        dict(CPU_PROFILE)
+        {**CPU_PROFILE, **(CPU_DEMO if demo else {})}
         if not opts.device.startswith("cuda")
         else {"env.backend": "warp", "env.device": opts.device}
     )

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridmimic_rl.motion.synth.arm_wave import arm_wave
 from hybridmimic_rl.motion.synth.clips import backstep, jump, kick, sidestep, walk
 from hybridmimic_rl.motion.synth.clips_dynamic import run_circle, walk_to_kneel
 from hybridmimic_rl.motion.synth.plan import SynthPlan, solve_plan
@@ -21,6 +22,9 @@ BUILDERS: dict[str, Callable[[], SynthPlan]] = {
     "run_circle": run_circle,
     "jump": jump,
 }
+# clips given directly in joint space: () -> (root_pos, root_quat_wxyz, joint_pos, fps); no plan, no IK
+JointSpaceClip = Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray, float]]
+JOINT_SPACE: dict[str, JointSpaceClip] = {"arm_wave": arm_wave}
 # clips whose IK keeps the leg geoms above the floor with a collision limit (kneeling)
 FLOOR_LIMITED = ("walk_to_kneel",)
 
