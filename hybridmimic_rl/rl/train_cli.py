@@ -54,8 +54,8 @@ CPU_PROFILE: dict[str, str] = {
 # the embedded default task: the arm-wave clip (a standing robot, stable open loop) with the joint
 # action scale x 10 (0.14-0.6 rad per unit instead of BeyondMimic's 0.014-0.06 for the T1, so that
 # std-0.3 exploration moves the arms visibly) and no entropy bonus (without a usable gradient it
-# only widens the noise). Measured: falls per 1k steps and tracking improve over a frozen policy
-# within ~100 iterations (docs/USAGE.md).
+# only widens the noise). Measured against a frozen policy (docs/USAGE.md): falls per 1k steps
+# below it from ~100 iterations, tracking above it from ~150; after 250: 3.6 vs 8.2, 0.0554 vs 0.0527.
 CPU_DEMO: dict[str, str] = {
     "env.actions.joint_pos_scale": "[" + ",".join(f"{10 * s:.6g}" for s in C.ACTION_SCALE_BEYONDMIMIC) + "]",
     "algorithm.entropy_coef": "0.0",
