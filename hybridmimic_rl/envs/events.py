@@ -21,6 +21,7 @@ root pose / velocity perturbation (``EventsCfg.init_root_pose`` / ``init_root_ve
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -32,15 +33,30 @@ from .config import EventsCfg
 from .math_utils import normalize, quat_apply_inverse, quat_from_euler_xyz, quat_mul
 
 
+@functools.lru_cache(maxsize=64)
+def _bounds(lo: float | tuple[float, ...], hi: float | tuple[float, ...], device: str):
+    """``(lo, hi - lo)`` as python floats (scalar bounds) or cached float32 device tensors: the draws
+    run every env step, and a fresh ``as_tensor`` of config values is a host -> device copy each."""
+    if isinstance(lo, float) and isinstance(hi, float):
+        return lo, hi - lo
+    lo_t = torch.tensor(lo, dtype=torch.float32, device=device)
+    return lo_t, torch.tensor(hi, dtype=torch.float32, device=device) - lo_t
+
+
+def _key(x) -> float | tuple[float, ...]:
+    return float(x) if isinstance(x, (int, float)) else tuple(float(v) for v in x)
+
+
 def uniform(lo, hi, shape, device, gen: torch.Generator | None) -> torch.Tensor:
-    lo_t = torch.as_tensor(lo, dtype=torch.float32, device=device)
-    hi_t = torch.as_tensor(hi, dtype=torch.float32, device=device)
-    return lo_t + (hi_t - lo_t) * torch.rand(shape, device=device, generator=gen)
+    """``U(lo, hi)`` of ``shape``; ``lo``/``hi`` are numbers or per-last-axis sequences."""
+    base, width = _bounds(_key(lo), _key(hi), str(torch.device(device)))
+    return base + width * torch.rand(shape, device=device, generator=gen)
 
 
 def symmetric(half, shape, device, gen) -> torch.Tensor:
-    h = torch.as_tensor(half, dtype=torch.float32, device=device)
-    return uniform(-h, h, shape, device, gen)
+    """``U(-half, half)``."""
+    h = _key(half)
+    return uniform(-h if isinstance(h, float) else tuple(-v for v in h), h, shape, device, gen)
 
 
 def reference_qpos_qvel(ref: RefState) -> tuple[torch.Tensor, torch.Tensor]:
