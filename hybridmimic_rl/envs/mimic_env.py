@@ -114,9 +114,8 @@ class MimicEnv(VecEnv):
         self.xddot_sim = torch.zeros(N, 6, **f32)
         self.push_timer = torch.zeros(N, **f32)
         self.push_interval = torch.zeros(N, **f32)
-        # (K, N) episode sums of the K reward terms; ``episode_sums[k]`` are row views of it
-        self._episode_sums = torch.zeros(len(self.reward_names), N, **f32)
-        self.episode_sums = dict(zip(self.reward_names, self._episode_sums.unbind(0), strict=True))
+        # (K, N) episode sums of the K reward terms, rows in ``reward_names`` order
+        self.episode_sums = torch.zeros(len(self.reward_names), N, **f32)
         self._physics_failures = torch.zeros((), dtype=torch.long, device=dev)
         ci = cfg.terminations.check_interval
         self.check_interval = ci if ci is not None else (1 if dev.type == "cpu" else 50)
@@ -181,7 +180,7 @@ class MimicEnv(VecEnv):
         reward, terms = self.reward_terms(scale)
         reward = reward.masked_fill(failed, 0.0)
         values = torch.stack(list(terms.values())).masked_fill_(failed, 0.0)  # (K, N), K = reward terms
-        self._episode_sums += values
+        self.episode_sums += values
         means = values.mean(1)
         log: dict[str, float | torch.Tensor] = {f"Reward/{k}": means[i] for i, k in enumerate(terms)}
         term["time_out"] = time_outs
@@ -224,7 +223,7 @@ class MimicEnv(VecEnv):
         fixed-shape device vector (the episode logs of ``step``) built without a host sync."""
         d = dones.float()
         ended = torch.stack([term[k] for k in TERMINATIONS]) & dones  # (5, N)
-        return torch.cat([d.sum().view(1), self._episode_sums @ d, ended.float().sum(1)])
+        return torch.cat([d.sum().view(1), self.episode_sums @ d, ended.float().sum(1)])
 
     def _episode_log(self, stats: torch.Tensor) -> dict[str, float]:
         """Host copy of ``_episode_stats``: ``Episode_Reward/*`` (mean episode sum of the envs done
@@ -291,7 +290,7 @@ class MimicEnv(VecEnv):
             for t in (self.action, self.prev_action, self.xddot_sim):
                 t.masked_fill_(m1, 0.0)
             self.controller.reset_outputs(done)
-            self._episode_sums.masked_fill_(done, 0.0)
+            self.episode_sums.masked_fill_(done, 0.0)
             self.push_timer.masked_fill_(done, 0.0)
             interval = E.sample_push_interval(ev, N, dev, self.gen)
             torch.where(done, interval, self.push_interval, out=self.push_interval)
