@@ -286,6 +286,18 @@ def assemble_kernel(
     Q[e, b, a] = v
 
 
+@wp.func
+def load_Qc(e: int, Q_in: wp.array3d(dtype=wp.float32), c_in: wp.array2d(dtype=wp.float32)):
+    """World e's assembled Q (12x12) and c (12) of eq. 11 from ``assemble_kernel``'s outputs."""
+    Q = mat12()
+    c = vec12()
+    for a in range(12):
+        c[a] = c_in[e, a]
+        for b in range(12):
+            Q[a, b] = Q_in[e, a, b]
+    return Q, c
+
+
 @wp.kernel
 def solve_kernel(
     Q_in: wp.array3d(dtype=wp.float32),  # (N, 12, 12)
@@ -306,12 +318,7 @@ def solve_kernel(
 ):
     """One thread per world: G, h, the equilibrated solves and F* (eq. 12) from the assembled Q, c."""
     e = wp.tid()
-    Q = mat12()
-    c = vec12()
-    for a in range(12):
-        c[a] = c_in[e, a]
-        for b in range(12):
-            Q[a, b] = Q_in[e, a, b]
+    Q, c = load_Qc(e, Q_in, c_in)
     h = srb_h(e, m, mass_scale, I_c, inertia_scale, xdot, xdot_cmd, K_vel, gravity, xddot_cmd)
     F = solve_wrench(Q, c, contact_G(e, r, r_offset), h, eps)
     for a in range(12):
@@ -330,12 +337,7 @@ def column_solve_kernel(
     """Thread (e, j), j < 7: the equilibrated Cholesky of Q (each thread its own copy) and the one
     solve of right-hand side j (G row j, or c for j = 6): the 7 solves of eq. 12 in parallel."""
     e, j = wp.tid()
-    Q = mat12()
-    c = vec12()
-    for a in range(12):
-        c[a] = c_in[e, a]
-        for b in range(12):
-            Q[a, b] = Q_in[e, a, b]
+    Q, c = load_Qc(e, Q_in, c_in)
     L, s = equilibrated_chol12(Q, eps)
     y = cholsolve12(L, rhs_column(j, contact_G(e, r, r_offset), c, s))
     for a in range(12):
