@@ -32,15 +32,16 @@ def warp_env(clip, variant: str, **controller) -> MimicEnv:
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_warp_zero_action_episode(clip, variant):
     env = warp_env(clip, variant)
-    timeouts = 0
+    timeouts, support = 0, []
     for _ in range(int(clip.duration / env.dt) + 2):
         obs, rew, dones, extras = env.step(torch.zeros(2, env.num_actions))
         for x in (obs["policy"], obs["critic"], rew, env.u):
             assert bool(torch.isfinite(x).all())
         timeouts += int(extras["time_outs"].sum())
+        support += env.F_star[~dones, :, 2].sum(-1).tolist()  # a reset zeroes the done worlds' F*
     assert timeouts >= 1
-    if variant != "beyondmimic":
-        assert float(env.F_star[..., 2].sum(-1).mean()) > 0.5 * C.TOTAL_MASS * C.GRAVITY
+    if variant != "beyondmimic":  # the controller carries the robot's weight (median over steps)
+        assert float(np.median(support)) > 0.5 * C.TOTAL_MASS * C.GRAVITY
 
 
 def test_fused_warp_kernel_hook_matches_torch_hook(clip):

@@ -143,7 +143,8 @@ class AdaptiveSampler:
         self.gen = generator
         self.failed_count = torch.zeros(self.num_bins, device=device)
         k = torch.tensor([cfg.adaptive_lambda**i for i in range(cfg.adaptive_kernel_size)], device=device)
-        self.kernel = (k / k.sum()).view(1, 1, -1)
+        self.kernel = k / k.sum()
+        self._kernel_w = [float(v) for v in self.kernel]  # python floats: no device reads per step
 
     def bin_of(self, time_s: torch.Tensor) -> torch.Tensor:
         b = (time_s / max(self.duration, 1e-9) * self.num_bins).long()
@@ -151,29 +152,35 @@ class AdaptiveSampler:
 
     def update(self, failed_time_s: torch.Tensor, mask: torch.Tensor | None = None) -> None:
         """EMA update with the phases at which episodes failed: ``failed_time_s (k,)`` seconds, or
-        the phases of all envs with ``mask (k,)`` selecting the failed ones (fixed shape, no sync)."""
+        the phases of all envs with ``mask (k,)`` selecting the failed ones (fixed shape, no sync).
+        ``failed_count`` is updated in place (a captured env step keeps reading the same buffer)."""
         current = torch.zeros(self.num_bins, device=self.device)
         if failed_time_s.numel():
             weight = torch.ones_like(failed_time_s) if mask is None else mask.to(failed_time_s.dtype)
             current.index_add_(0, self.bin_of(failed_time_s), weight)
         a = self.cfg.adaptive_alpha
-        self.failed_count = a * current + (1.0 - a) * self.failed_count
+        self.failed_count.mul_(1.0 - a).add_(current, alpha=a)
 
     def probabilities(self) -> torch.Tensor:
+        """``(smoothed failure count + uniform_ratio / n_bins)`` normalised; the smoothing is the
+        forward-looking kernel ``lambda^k`` (k < kernel_size) with the last bin replicated past the
+        end, written as a sum of shifted copies (elementwise ops only: no cuDNN in a captured step)."""
         p = self.failed_count + self.cfg.adaptive_uniform_ratio / self.num_bins
-        padded = torch.nn.functional.pad(
-            p.view(1, 1, -1), (0, self.cfg.adaptive_kernel_size - 1), mode="replicate"
-        )
-        p = torch.nn.functional.conv1d(padded, self.kernel).view(-1)
+        K = self.kernel.numel()
+        if K > 1:
+            padded = torch.cat([p, p[-1:].expand(K - 1)])
+            p = sum(self._kernel_w[k] * padded[k : k + self.num_bins] for k in range(K))
         return p / p.sum()
 
     def sample(self, k: int) -> torch.Tensor:
-        """``k`` start times (s): a bin from :meth:`probabilities`, uniform inside it."""
+        """``k`` start times (s): a bin drawn from :meth:`probabilities` by inverting its CDF
+        (``searchsorted``: no host sync, unlike ``multinomial``'s checks), uniform inside it."""
         if not self.cfg.adaptive:
             return torch.rand(k, device=self.device, generator=self.gen) * self.duration
-        bins = torch.multinomial(self.probabilities(), k, replacement=True, generator=self.gen)
-        u = torch.rand(k, device=self.device, generator=self.gen)
-        return ((bins.float() + u) / self.num_bins * self.duration).clamp(0.0, self.duration)
+        cdf = torch.cumsum(self.probabilities(), 0)
+        u = torch.rand(2, k, device=self.device, generator=self.gen)
+        bins = torch.searchsorted(cdf, u[0] * cdf[-1], right=True).clamp_(max=self.num_bins - 1)
+        return ((bins.float() + u[1]) / self.num_bins * self.duration).clamp(0.0, self.duration)
 
     def entropy(self) -> torch.Tensor:
         """Normalised entropy of the sampling distribution (1 = uniform), for logging."""

@@ -209,6 +209,10 @@ class MimicEnvCfg:
     decimation: int = C.DECIMATION
     physics_dt: float = C.PHYSICS_DT
     backend_cfg: dict = field(default_factory=dict)
+    # Capture the whole policy step (controller, physics, rewards, resets, observations) as one
+    # CUDA graph and replay it (``step_graph.StepGraph``); None: on for backend "warp" on cuda
+    # unless ``backend_cfg["graph"]`` is False (the eager reference path of bench/check_cuda.py).
+    cuda_graph: bool | None = None
     rewards: RewardsCfg = field(default_factory=RewardsCfg)
     observations: ObservationsCfg = field(default_factory=ObservationsCfg)
     actions: ActionsCfg = field(default_factory=ActionsCfg)
@@ -230,6 +234,13 @@ class MimicEnvCfg:
             raise ValueError(f"MimicEnvCfg.num_envs must be a positive int, got {self.num_envs!r}")
         if self.decimation < 1 or self.physics_dt <= 0:
             raise ValueError(f"MimicEnvCfg: bad decimation {self.decimation} / physics_dt {self.physics_dt}")
+        if self.cuda_graph not in (None, True, False):
+            raise ValueError(f"MimicEnvCfg.cuda_graph must be None, True or False, got {self.cuda_graph!r}")
+        if self.cuda_graph and not (self.backend == "warp" and str(self.device).startswith("cuda")):
+            raise ValueError(
+                f"MimicEnvCfg.cuda_graph=True needs backend='warp' on a cuda device, got backend="
+                f"{self.backend!r} device={self.device!r}"
+            )
         if self.controller.kernel not in ("auto", "torch", "warp"):
             raise ValueError(
                 f"ControllerCfg.kernel must be 'auto', 'torch' or 'warp', got {self.controller.kernel!r}"
@@ -254,6 +265,13 @@ class MimicEnvCfg:
         for name in self.rewards.tracked_bodies + self.terminations.ee_bodies + self.events.com_bodies:
             if name not in C.BODY_NAMES:
                 raise ValueError(f"MimicEnvCfg: unknown body {name!r}; bodies: {C.BODY_NAMES}")
+
+    @property
+    def uses_cuda_graph(self) -> bool:
+        """Whether ``MimicEnv.step`` replays a captured whole-step CUDA graph (``cuda_graph``)."""
+        cuda = self.backend == "warp" and str(self.device).startswith("cuda")
+        auto = cuda and bool(self.backend_cfg.get("graph", True))
+        return auto if self.cuda_graph is None else bool(self.cuda_graph)
 
     @property
     def is_hybrid(self) -> bool:

@@ -11,11 +11,12 @@ of done envs -> pushes -> observations. Variants (``cfg.variant``) are described
 ``u_FF`` and ``xddot_cmd`` the HybridMimic rewards use (and whose contact solve gives ``F_sim``).
 Rewards are multiplied by the policy dt when ``cfg.rewards.scale_by_dt`` (Isaac Lab's convention).
 
-Host synchronisation (cuda): ``step`` reads device data on the host in two places only: the
-action NaN check (before physics; the contract: no NaN reaches the simulator) and, at the end, one
-small copy of the episode statistics for the logs (``_episode_stats``). Resets and pushes are
-fixed-shape and masked (``_reset_masked`` -> ``sim.reset_masked``), so everything in between is
-queued without waiting; ``backend.check()`` runs every ``terminations.check_interval`` steps.
+The device work of a step is ``_step_core``: no host reads, no Python state, resets and pushes
+fixed-shape and masked (``_reset_masked`` -> ``sim.reset_masked``). On warp + cuda it is captured
+once as a CUDA graph and replayed (``step_graph.StepGraph``, ``cfg.cuda_graph``). ``step`` itself
+reads the device in two places: the action NaN check (before physics; the contract: no NaN
+reaches the simulator) and one small copy of the episode statistics for the logs
+(``_episode_stats``); ``backend.check()`` runs every ``terminations.check_interval`` steps.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ from . import events as E
 from . import observations as O
 from . import rewards as R
 from . import terminations as T
-from .actions import ActionScales, action_dim, action_slices, action_terms, check_actions, process_actions
+from .actions import ActionScales, action_dim, check_actions, process_actions
 from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
 from .config import BEYONDMIMIC_TERMS, HYBRID_TERMS, MimicEnvCfg
 from .controller import SubstepController
+from .layout import env_layout
+from .step_graph import StepGraph
 
 TERMINATIONS = ("anchor_height", "anchor_ori", "ee_height", "physics_failure", "time_out")
 
@@ -107,7 +110,7 @@ class MimicEnv(VecEnv):
         self.reward_names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if cfg.is_hybrid else ())
         self.reward_names = tuple(k for k in self.reward_names if getattr(cfg.rewards, k).weight != 0.0)
 
-        self.episode_length_buf = torch.zeros(N, dtype=torch.long, device=dev)
+        self._episode_length = torch.zeros(N, dtype=torch.long, device=dev)
         self.phase_s = torch.zeros(N, **f32)
         self.action = torch.zeros(N, self.num_actions, **f32)
         self.prev_action = torch.zeros(N, self.num_actions, **f32)
@@ -120,6 +123,8 @@ class MimicEnv(VecEnv):
         ci = cfg.terminations.check_interval
         self.check_interval = ci if ci is not None else (1 if dev.type == "cpu" else 50)
         self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
+        self._backend_failed = torch.zeros(N, dtype=torch.bool, device=dev)  # graph mode: next step fails
+        self.ref_contact = torch.zeros(N, 2, **f32)  # reference contact labels at the current phase
         self.history = O.History(N, cfg.observations.history, O.POLICY_FRAME_DIM, dev)
         self.noise_half_width = O.noise_scale(cfg.observations, dev)
         self.env_origin = torch.zeros(N, 3, **f32)
@@ -129,16 +134,42 @@ class MimicEnv(VecEnv):
                 E.randomize_com(self.sim, cfg.events, self.gen)
             if cfg.events.foot_friction is not None:
                 E.randomize_friction(self.sim, cfg.events, self.gen)
+        self._graph = None
         self.ref: RefState = self.motion.sample(self.phase_s)
         self._reset_masked(torch.ones(N, dtype=torch.bool, device=dev), pushes=False)
-        self._obs = self._compute_obs()
+        policy, critic = self._compute_obs()
+        self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[N])
+        if cfg.uses_cuda_graph:
+            self._graph = StepGraph(self)
 
     # ------------------------------------------------------------------ VecEnv API
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Policy steps since each env's reset ``(N,)`` long; assigning copies into the buffer
+        (rsl-rl's ``init_at_random_ep_len`` assigns a new tensor; a captured step keeps reading
+        the same one)."""
+        return self._episode_length
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self._episode_length.copy_(torch.as_tensor(value, device=self.device))
+
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         check_actions(actions, self.num_envs, self.num_actions)
+        if self._graph is None:
+            self._step_core(actions)
+        else:
+            self._graph(actions)
+            if self._check_due():  # outside the graph: bad worlds fail in the next step
+                self._backend_failed[self._backend_check()] = True
+        return self._outputs()
+
+    def _step_core(self, actions: torch.Tensor) -> None:
+        """Everything of one policy step that runs on the device, without host reads or Python
+        state (``StepGraph`` captures exactly this); results in ``self._out``."""
         a = actions.to(self.device, torch.float32).clamp(-self.cfg.actions.clip, self.cfg.actions.clip)
         self.prev_action.copy_(self.action)
         self.action.copy_(a)
@@ -148,7 +179,7 @@ class MimicEnv(VecEnv):
             self.variant,
             self.scales,
             self.sim.qpos[:, 3:7],
-            self.ref.contact,
+            self.ref_contact,
             (self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing),
         )
         c.q_cmd.copy_(cmd["q_cmd"])
@@ -167,7 +198,13 @@ class MimicEnv(VecEnv):
             xdot = torch.cat([self.sim.com_vel, self.sim.base_ang_vel_w], dim=-1)
             self.xddot_sim.copy_((xdot - c.xdot_prev) / self.cfg.physics_dt)
 
-        failed = self._physics_failed()
+        failed = T.physics_failure(self.sim.qpos, self.sim.qvel, self.cfg.terminations.max_abs_qvel)
+        if self._graph is None:  # eager: the host check amends this step (cpu: every step)
+            if self._check_due():
+                failed[self._backend_check()] = True
+        else:  # graph: worlds the host check after the previous replay reported
+            failed |= self._backend_failed
+            self._backend_failed.zero_()
         term = self.termination_terms(failed)
         time_outs = T.time_out(
             self.episode_length_buf, self.max_episode_length, self.phase_s, self.motion.duration, self.dt
@@ -181,24 +218,49 @@ class MimicEnv(VecEnv):
         reward = reward.masked_fill(failed, 0.0)
         values = torch.stack(list(terms.values())).masked_fill_(failed, 0.0)  # (K, N), K = reward terms
         self.episode_sums += values
-        means = values.mean(1)
-        log: dict[str, float | torch.Tensor] = {f"Reward/{k}": means[i] for i, k in enumerate(terms)}
         term["time_out"] = time_outs
         term["physics_failure"] = failed
         self._physics_failures += failed.sum()
-        stats = self._episode_stats(dones, term)  # device vector, read on the host at the end
+        stats = self._episode_stats(dones, term)  # device vector, read on the host in _outputs
         self.sampler.update(self.phase_s, early)
         self._reset_masked(dones, pushes=True)
-        log["Metrics/physics_failures_total"] = self._physics_failures.float()
-        log["Metrics/sampling_entropy"] = self.sampler.entropy()
-        self._obs = self._compute_obs()
-        log.update(self._episode_log(stats))  # the step's one device -> host copy
-        extras = {"time_outs": time_outs, "log": log}
-        return self._obs, reward, dones, extras
+        self._log_names = [f"Reward/{k}" for k in terms] + [
+            "Metrics/physics_failures_total", "Metrics/sampling_entropy"
+        ]  # fmt: skip
+        log_vec = torch.cat(
+            [values.mean(1), self._physics_failures.float().view(1), self.sampler.entropy().view(1)]
+        )
+        policy, critic = self._compute_obs()
+        self._out = {"policy": policy, "critic": critic, "reward": reward, "dones": dones,
+                     "time_outs": time_outs, "log": log_vec, "stats": stats}  # fmt: skip
+
+    def _check_due(self) -> bool:
+        """Whether this step runs the host-side ``sim.check()`` (every ``check_interval`` steps)."""
+        due = self._num_steps % self.check_interval == 0
+        self._num_steps += 1
+        return due
+
+    def _backend_check(self) -> torch.Tensor:
+        """``sim.check()``: raises SimOverflowError on buffer overflow; ids of bad worlds on the device."""
+        return self.sim.check().to(self.device)
+
+    def _outputs(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """The step's results; copies when a graph replay will overwrite them (graph mode)."""
+        o, graph = self._out, self._graph is not None
+        keep = (lambda t: t.clone()) if graph else (lambda t: t)
+        self._obs = TensorDict(
+            {"policy": o["policy"].clone(), "critic": keep(o["critic"])}, batch_size=[self.num_envs]
+        )
+        log_vec = keep(o["log"])
+        log: dict[str, float | torch.Tensor] = {k: log_vec[i] for i, k in enumerate(self._log_names)}
+        log.update(self._episode_log(o["stats"]))  # the step's one device -> host copy
+        extras = {"time_outs": keep(o["time_outs"]), "log": log}
+        return self._obs, keep(o["reward"]), keep(o["dones"]), extras
 
     # ------------------------------------------------------------------ pieces
     def _update_reference(self) -> None:
         self.ref = self.motion.sample(self.phase_s)
+        self.ref_contact.copy_(self.ref.contact)  # read by the next step's FCS contact states
         self.ref_body_pos_rel, self.ref_body_quat_rel = relative_reference_bodies(
             self.ref.body_pos_w, self.ref.body_quat_w, self.sim.body_pos_w[:, 0], self.sim.body_quat_w[:, 0]
         )
@@ -207,16 +269,6 @@ class MimicEnv(VecEnv):
     def physics_failures(self) -> int:
         """Physics failures since construction (reads a device counter: a host sync)."""
         return int(self._physics_failures)
-
-    def _physics_failed(self) -> torch.Tensor:
-        failed = T.physics_failure(self.sim.qpos, self.sim.qvel, self.cfg.terminations.max_abs_qvel)
-        check = self._num_steps % self.check_interval == 0
-        self._num_steps += 1
-        if check:  # host-side health check (raises SimOverflowError on buffer overflow)
-            bad = self.sim.check()
-            if bad.numel():
-                failed[bad.to(self.device)] = True
-        return failed
 
     def _episode_stats(self, dones: torch.Tensor, term: dict[str, torch.Tensor]) -> torch.Tensor:
         """[#done, sum over done envs of each episode reward sum, #done per termination]: one
@@ -313,7 +365,8 @@ class MimicEnv(VecEnv):
             )
             self.history.fill_masked(done, frame)
 
-    def _compute_obs(self) -> TensorDict:
+    def _compute_obs(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy, critic) observations; ``policy`` is a view of the history buffer."""
         frame = O.policy_frame(
             self.ref.joint_pos, self.ref.joint_vel, self.sim.qpos, self.sim.qvel, self.default_joint_pos
         )
@@ -327,9 +380,7 @@ class MimicEnv(VecEnv):
             self.sim.body_quat_w[:, 0],
             self.env_origin,
         )
-        return TensorDict(
-            {"policy": self.history.flat().clone(), "critic": critic}, batch_size=[self.num_envs]
-        )
+        return self.history.flat(), critic
 
     # ------------------------------------------------------------------ viewer / exporter
     F_star = _controller_view("F_star")
@@ -342,54 +393,8 @@ class MimicEnv(VecEnv):
     xdot_cmd = _controller_view("xdot_cmd")
 
     def layout(self) -> dict:
-        """Action / observation layout for ONNX metadata: names, slices, scales, gains, history."""
-        sl = action_slices(self.variant)
-        s = self.scales
-        actions = {
-            name: {"start": sl[name].start, "stop": sl[name].stop} for name, _ in action_terms(self.variant)
-        }
-        actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist())
-        if self.cfg.is_hybrid:
-            actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)
-            actions["xdot_cmd"].update(scale=s.xdot_scale.tolist(), offset=0.0, frame="base_heading")
-            if "w" in actions:
-                actions["w"].update(scale=s.w_scale, offset=s.w_offset)
-        pol = O.term_slices(O.POLICY_TERMS)
-        return {
-            "variant": self.variant,
-            "num_actions": self.num_actions,
-            "action_clip": self.cfg.actions.clip,
-            "actions": actions,
-            "joint_names": list(C.JOINT_NAMES),
-            "default_joint_pos": C.DEFAULT_JOINT_POS.tolist(),
-            "K_P": self.controller.K_P.tolist(),
-            "K_D": self.controller.K_D.tolist(),
-            "tau_limit": C.TORQUE_LIMIT.tolist(),
-            "fcs_w": [self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing]
-            if self.cfg.uses_fcs
-            else None,
-            "controller": None
-            if self.params is None
-            else {
-                "K_vel_lin": self.params.K_vel_lin,
-                "K_vel_ang": self.params.K_vel_ang,
-                "K_tau": self.params.K_tau_eff,
-                "K_lin": self.params.K_lin,
-                "K_ang": self.params.K_ang,
-            },
-            "observations": {
-                "policy": {
-                    "history": self.cfg.observations.history,
-                    "order": "oldest_first",
-                    "frame_dim": O.POLICY_FRAME_DIM,
-                    "frame": {k: [v.start, v.stop] for k, v in pol.items()},
-                    "joint_pos_relative_to_default": True,
-                },
-                "critic": {k: [v.start, v.stop] for k, v in O.term_slices(O.CRITIC_TERMS).items()},
-            },
-            "policy_dt": self.dt,
-            "physics_dt": self.cfg.physics_dt,
-        }
+        """Action / observation layout for ONNX metadata (:func:`layout.env_layout`)."""
+        return env_layout(self)
 
     def close(self) -> None:
         self.sim.set_substep_hook(None)

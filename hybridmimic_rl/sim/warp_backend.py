@@ -88,6 +88,7 @@ class WarpBackend:
         self._hook: SubstepHook | None = None
         self._graphs: dict[int, object] = {}
         self._stale = False
+        self._external = False  # inside a caller's torch CUDA-graph capture (``external_capture``)
         with self._ordered():
             self._step1()
 
@@ -141,6 +142,29 @@ class WarpBackend:
             with torch.cuda.stream(wp.stream_to_torch(ws)):
                 yield
             ts.wait_stream(ws)
+
+    @contextlib.contextmanager
+    def external_capture(self):
+        """Join a CUDA-graph capture the caller runs with ``torch.cuda.graph`` (the env's whole-step
+        graph): Warp launches go to torch's capturing stream, Warp is told that the capture is
+        external (``wp.capture_begin(external=True)``: its allocations and ``capture_while`` /
+        ``capture_if`` become graph nodes), and ``step`` / ``reset_masked`` record their kernels
+        inline instead of launching their own graphs (a graph launch cannot be captured)."""
+        if self.wp_device.is_cpu:
+            raise RuntimeError("sim(warp): external_capture needs a cuda device")
+        if not torch.cuda.is_current_stream_capturing():
+            raise RuntimeError("sim(warp): external_capture must run inside a torch.cuda.graph capture")
+        ws = wp.stream_from_torch(torch.cuda.current_stream(self.device))
+        with wp.ScopedDevice(self.wp_device), wp.ScopedStream(ws, sync_enter=False):
+            wp.capture_begin(
+                device=self.wp_device, stream=ws, external=True, capture_mode=wp.CaptureMode.THREAD_LOCAL
+            )
+            self._external = True
+            try:
+                yield
+            finally:
+                self._external = False
+                wp.capture_end(device=self.wp_device, stream=ws)
 
     # ------------------------------------------------------------------ kernels
     def _controller_inputs(self) -> None:
@@ -205,6 +229,11 @@ class WarpBackend:
     def step(self, nsubsteps: int = 1) -> None:
         if not isinstance(nsubsteps, int) or nsubsteps < 1:
             raise ValueError(f"sim: nsubsteps must be a positive int, got {nsubsteps!r}")
+        if self._external:  # recorded into the caller's capture, on its stream
+            if self._stale:
+                self._step1()
+            self._substeps(nsubsteps)
+            return
         with self._ordered():
             if self._stale:
                 self._step1()
@@ -254,12 +283,13 @@ class WarpBackend:
         are not validated on the host: a non-finite state shows up in ``check()`` and in the
         env's physics-failure termination of the next step."""
         check_masked_state(self, mask, qpos, qvel)
-        with self._ordered():
+        ordered = contextlib.nullcontext() if self._external else self._ordered()
+        with ordered:
             self._reset_in["mask"].copy_(mask)
             self._reset_in["qpos"].copy_(qpos)
             self._reset_in["qvel"].copy_(qvel)
-            if self.wp_device.is_cpu or not self.cfg.graph:
-                self._reset_and_step1()
+            if self._external or self.wp_device.is_cpu or not self.cfg.graph:
+                self._reset_and_step1()  # eager, or recorded into the caller's capture
                 return
             if self._reset_graph is None:
                 self._reset_and_step1()  # warm-up: loads the modules; this call's reset

@@ -1,0 +1,59 @@
+"""The action / observation layout a deployment needs (ONNX metadata, ``policy.json``)."""
+
+from __future__ import annotations
+
+from robots.t1 import constants as C
+
+from . import observations as O
+from .actions import action_slices, action_terms
+
+
+def env_layout(env) -> dict:
+    """Action / observation layout of ``env`` for ONNX metadata: names, slices, scales, gains, history."""
+    sl = action_slices(env.variant)
+    s = env.scales
+    actions = {
+        name: {"start": sl[name].start, "stop": sl[name].stop} for name, _ in action_terms(env.variant)
+    }
+    actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist())
+    if env.cfg.is_hybrid:
+        actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)
+        actions["xdot_cmd"].update(scale=s.xdot_scale.tolist(), offset=0.0, frame="base_heading")
+        if "w" in actions:
+            actions["w"].update(scale=s.w_scale, offset=s.w_offset)
+    pol = O.term_slices(O.POLICY_TERMS)
+    return {
+        "variant": env.variant,
+        "num_actions": env.num_actions,
+        "action_clip": env.cfg.actions.clip,
+        "actions": actions,
+        "joint_names": list(C.JOINT_NAMES),
+        "default_joint_pos": C.DEFAULT_JOINT_POS.tolist(),
+        "K_P": env.controller.K_P.tolist(),
+        "K_D": env.controller.K_D.tolist(),
+        "tau_limit": C.TORQUE_LIMIT.tolist(),
+        "fcs_w": [env.cfg.controller.fcs_w_contact, env.cfg.controller.fcs_w_swing]
+        if env.cfg.uses_fcs
+        else None,
+        "controller": None
+        if env.params is None
+        else {
+            "K_vel_lin": env.params.K_vel_lin,
+            "K_vel_ang": env.params.K_vel_ang,
+            "K_tau": env.params.K_tau_eff,
+            "K_lin": env.params.K_lin,
+            "K_ang": env.params.K_ang,
+        },
+        "observations": {
+            "policy": {
+                "history": env.cfg.observations.history,
+                "order": "oldest_first",
+                "frame_dim": O.POLICY_FRAME_DIM,
+                "frame": {k: [v.start, v.stop] for k, v in pol.items()},
+                "joint_pos_relative_to_default": True,
+            },
+            "critic": {k: [v.start, v.stop] for k, v in O.term_slices(O.CRITIC_TERMS).items()},
+        },
+        "policy_dt": env.dt,
+        "physics_dt": env.cfg.physics_dt,
+    }
