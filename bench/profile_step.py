@@ -10,6 +10,9 @@
    ``backend.check()``) are not torch operations and do not show here: they run every
    ``terminations.check_interval`` steps.
 2. ``torch.profiler`` over the same number of steps: the top ops by self CPU / CUDA time.
+
+Eager stepping (``cuda_graph=False``) by default, where each op shows; ``--graph`` profiles the
+captured whole-step graph instead (one replay per step).
 """
 
 from __future__ import annotations
@@ -64,9 +67,10 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--rows", type=int, default=25, help="profiler table rows")
+    p.add_argument("--graph", action="store_true", help="profile the captured step (default: eager)")
     a = p.parse_args(argv)
     N = a.num_envs or (8192 if a.device.startswith("cuda") else 4)
-    env = tasks.make(a.task, num_envs=N, backend=a.backend, device=a.device)
+    env = tasks.make(a.task, num_envs=N, backend=a.backend, device=a.device, cuda_graph=a.graph)
     g = torch.Generator(device=env.device).manual_seed(0)
     actions = [0.5 * torch.randn(N, env.num_actions, device=env.device, generator=g) for _ in range(8)]
     with torch.inference_mode():

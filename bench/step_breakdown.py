@@ -1,18 +1,18 @@
-"""Where the time of one ``MimicEnv.step`` goes: per-phase wall time with a device sync at each
-phase boundary (so each phase's GPU work is charged to it; the total is a little above the
-unsynchronised step).
+"""Where the time of one *eager* ``MimicEnv.step`` goes (``cuda_graph=False``: a captured step has
+no phases to wrap): per-phase wall time with a device sync at each phase boundary (so each phase's
+GPU work is charged to it; the total is a little above the unsynchronised step).
 
     python bench/step_breakdown.py --device cuda --num-envs 8192 --tasks T1-Walk-BeyondMimic T1-Walk-Hybrid
     python bench/step_breakdown.py --device cpu --backend mjc --num-envs 4 --steps 3 --warmup 2   # smoke
 
 Phases (the env's own methods, wrapped; anything not wrapped is ``other``): ``physics``
-(``sim.step``, the captured substep graph), ``reference`` (``_update_reference``), ``terminations``
-(``_physics_failed`` + ``termination_terms``), ``rewards`` (``reward_terms``), ``episode_stats``,
-``resets_pushes`` (``_reset_masked``: masked resets + pushes, one ``sim.reset_masked``),
-``observations`` (``_compute_obs``), ``episode_log`` (the one device -> host copy). Also: mean
-envs reset per step, and the physics of the same backend stepped alone (``physics_alone``:
-``sim.step`` on the env's current state, no env work) to separate dearer physics (falling robots)
-from env overhead. Random actions ``0.5 randn``.
+(``sim.step``, the captured substep graph), ``reference`` (``_update_reference``),
+``termination_terms``, ``health_check`` (``_backend_check``, every ``check_interval`` steps),
+``rewards`` (``reward_terms``), ``episode_stats``, ``resets_pushes`` (``_reset_masked``: masked
+resets + pushes, one ``sim.reset_masked``), ``observations`` (``_compute_obs``), ``episode_log``
+(the one device -> host copy). Also: mean envs reset per step, and the physics of the same
+backend stepped alone (``physics_alone``: ``sim.step`` on the env's current state, no env work)
+to separate dearer physics (falling robots) from env overhead. Random actions ``0.5 randn``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import tasks  # noqa: E402
 PHASES = {
     "physics": ("sim", "step"),
     "reference": (None, "_update_reference"),
-    "terminations": (None, "_physics_failed"),
+    "health_check": (None, "_backend_check"),
     "termination_terms": (None, "termination_terms"),
     "rewards": (None, "reward_terms"),
     "episode_stats": (None, "_episode_stats"),
@@ -82,7 +82,7 @@ def instrument(env, acc: collections.Counter, counts: collections.Counter):
 
 
 def breakdown(task: str, args) -> dict:
-    env = tasks.make(task, num_envs=args.num_envs, backend=args.backend, device=args.device)
+    env = tasks.make(task, num_envs=args.num_envs, backend=args.backend, device=args.device, cuda_graph=False)
     dev, N = env.device, env.num_envs
     g = torch.Generator(device=dev).manual_seed(0)
     actions = [0.5 * torch.randn(N, env.num_actions, device=dev, generator=g) for _ in range(8)]

@@ -11,11 +11,15 @@ For every env count N, on one device:
    current phase; targets updated once per policy step (phase += 20 ms, wrapping at the clip's
    end), ``step(10)`` per policy step (one CUDA graph on warp+cuda, the PD hook inside).
 2. ``env``: ``MimicEnv.step`` with fixed-seed random actions ``0.5 randn`` for each variant's task
-   (``T1-<Motion>-BeyondMimic``, ``T1-<Motion>-Hybrid``; overrides num_envs/backend/device/motion).
-3. ``train``: rsl-rl 5.5.1 ``OnPolicyRunner`` built from ``tasks.get_cfgs`` (Table IV network, 24
-   steps/env, PPO update), logger disabled (``log_dir=None``); ``--warmup-iters`` untimed iterations,
-   then ``--iters`` timed ones; collection and update times are the runner's own
-   ``collect_time`` / ``learn_time`` per iteration (read from its ``logger.log`` call).
+   (``T1-<Motion>-BeyondMimic``, ``T1-<Motion>-Hybrid``; overrides num_envs/backend/device/motion),
+   once per ``--env-modes`` entry: ``graph`` (the whole step replayed as one CUDA graph, the
+   default on warp + cuda) and ``eager`` (``cuda_graph=False``: torch ops launched one by one
+   around the physics graph).
+3. ``train``: the runner ``train.py`` uses (``HybridRunner``: rsl-rl 5.5.1 PPO, Table IV network,
+   24 steps/env, TF32 actor / critic matmuls on cuda) built from ``tasks.get_cfgs``, logging to a
+   temporary TensorBoard directory as a real run does, on the first env mode; ``--warmup-iters``
+   untimed iterations, then ``--iters`` timed ones; collection and update times are the runner's
+   own ``collect_time`` / ``learn_time`` per iteration (read from its ``logger.log`` call).
 
 Timing: warm-up first (Warp compilation, CUDA-graph capture, first torch launches are never timed);
 per policy step, CUDA events recorded between steps without extra syncs (cuda) or
@@ -144,12 +148,15 @@ def bench_physics(args, N: int, env_cfg) -> dict:
 # ---------------------------------------------------------------------------------- 2. env
 
 
-def make_env(args, task_id: str, N: int):
+def make_env(args, task_id: str, N: int, mode: str):
     env_cfg, agent_cfg = tasks.get_cfgs(task_id)
-    tasks.apply_overrides(env_cfg, num_envs=N, backend=args.backend, device=args.device, motion=args.motion)
+    tasks.apply_overrides(
+        env_cfg, num_envs=N, backend=args.backend, device=args.device, motion=args.motion,
+        cuda_graph=mode == "graph",
+    )  # fmt: skip
     from hybridmimic_rl.envs.mimic_env import MimicEnv
 
-    return MimicEnv(env_cfg), agent_cfg
+    return MimicEnv(env_cfg), agent_cfg, env_cfg
 
 
 def bench_env(args, env) -> dict:
@@ -170,15 +177,22 @@ def bench_env(args, env) -> dict:
 # ---------------------------------------------------------------------------------- 3. train
 
 
-def bench_train(args, env, agent_cfg) -> dict:
-    from rsl_rl.runners import OnPolicyRunner
+def bench_train(args, env, agent_cfg, env_cfg, task_id: str) -> dict:
+    import tempfile
 
     from hybridmimic_rl.rl.config import runner_dict
+    from hybridmimic_rl.rl.overrides import to_plain
+    from hybridmimic_rl.rl.runner import HybridRunner
 
     train_cfg = runner_dict(agent_cfg)
+    log_dir = tempfile.mkdtemp(prefix="hm_throughput_")
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the models and obs groups
-        runner = OnPolicyRunner(env, train_cfg, log_dir=None, device=str(env.device))
+        runner = HybridRunner(
+            env, train_cfg, log_dir, str(env.device), task_id=task_id, variant=env.variant,
+            env_cfg=to_plain(env_cfg),
+        )  # fmt: skip
     per_it: list[tuple[float, float]] = []
+    import shutil
     log = runner.logger.log
 
     def record(**kw) -> None:  # the runner's own per-iteration timings
@@ -192,6 +206,7 @@ def bench_train(args, env, agent_cfg) -> dict:
     runner.learn(num_learning_iterations=args.iters)
     _sync(env.device)
     wall = time.perf_counter() - t0
+    shutil.rmtree(log_dir, ignore_errors=True)
     timed = per_it[args.warmup_iters :]
     steps = train_cfg["num_steps_per_env"]
     collect = statistics.median(c for c, _ in timed)
@@ -207,6 +222,7 @@ def bench_train(args, env, agent_cfg) -> dict:
         "collect_env_steps_per_s": env.num_envs * steps / collect,
         "n_timed": len(timed),
         "hidden_dims": list(train_cfg["actor"]["hidden_dims"]),
+        "tf32": bool(train_cfg.get("tf32", False)),
     }
 
 
@@ -218,37 +234,42 @@ def run(args) -> list[dict]:
     base = f"T1-{args.motion_task}"
     for N in args.num_envs:
         env_cfg, _ = tasks.get_cfgs(f"{base}-Hybrid")
-        rows.append({"section": "physics", "variant": "-", "num_envs": N, **bench_physics(args, N, env_cfg)})
+        rows.append({"section": "physics", "variant": "-", "mode": "-", "num_envs": N,
+                     **bench_physics(args, N, env_cfg)})  # fmt: skip
         print_row(rows[-1])
         for v in args.variants:
-            env, agent_cfg = make_env(args, f"{base}-{v}", N)
-            rows.append({"section": "env", "variant": v, "num_envs": N, **bench_env(args, env)})
-            print_row(rows[-1])
-            if not args.skip_train:
-                train = bench_train(args, env, agent_cfg)
-                rows.append({"section": "train", "variant": v, "num_envs": N, **train})
+            for mode in args.env_modes:
+                task_id = f"{base}-{v}"
+                env, agent_cfg, cfg = make_env(args, task_id, N, mode)
+                row = {"section": "env", "variant": v, "mode": mode, "num_envs": N}
+                rows.append({**row, **bench_env(args, env)})
                 print_row(rows[-1])
-            env.close()
-            del env
-            if args.device.startswith("cuda"):
-                torch.cuda.empty_cache()
+                if not args.skip_train and mode == args.env_modes[0]:
+                    train = bench_train(args, env, agent_cfg, cfg, task_id)
+                    rows.append({"section": "train", "variant": v, "mode": mode, "num_envs": N, **train})
+                    print_row(rows[-1])
+                env.close()
+                del env
+                if args.device.startswith("cuda"):
+                    torch.cuda.empty_cache()
     add_ratios(rows)
     return rows
 
 
 def add_ratios(rows: list[dict]) -> None:
-    """``H_over_BM``: time ratio Hybrid / BeyondMimic; ``of_ceiling``: env-steps/s / physics ceiling."""
-    key = {(r["section"], r["variant"], r["num_envs"]): r for r in rows}
+    """``H_over_BM``: time ratio Hybrid / BeyondMimic (same section, mode, N); ``of_ceiling``:
+    env-steps/s / physics ceiling (same N)."""
+    key = {(r["section"], r["variant"], r["mode"], r["num_envs"]): r for r in rows}
     for r in rows:
-        ceil = key.get(("physics", "-", r["num_envs"]))
+        ceil = key.get(("physics", "-", "-", r["num_envs"]))
         if r["section"] != "physics" and ceil is not None:
             r["of_ceiling"] = r["env_steps_per_s"] / ceil["env_steps_per_s"]
-        bm = key.get((r["section"], "BeyondMimic", r["num_envs"]))
+        bm = key.get((r["section"], "BeyondMimic", r["mode"], r["num_envs"]))
         if r["variant"] not in ("-", "BeyondMimic") and bm is not None:
             r["H_over_BM"] = bm["env_steps_per_s"] / r["env_steps_per_s"]
 
 
-HEAD = "{:8} {:12} {:>7} {:>14} {:>10} {:>11} {:>11} {:>6} {:>10}"
+HEAD = "{:8} {:12} {:6} {:>7} {:>14} {:>10} {:>11} {:>11} {:>6} {:>10}"
 
 
 def print_row(r: dict) -> None:
@@ -259,7 +280,7 @@ def print_row(r: dict) -> None:
     update = f"{1e3 * r['update_s_per_iter']:.1f}" if "update_s_per_iter" in r else "-"
     print(
         HEAD.format(
-            r["section"], r["variant"], r["num_envs"], f("env_steps_per_s", ",.0f"),
+            r["section"], r["variant"], r["mode"], r["num_envs"], f("env_steps_per_s", ",.0f"),
             f("ms_per_policy_step", ".2f"), collect, update, f("H_over_BM", ".2f"), f("of_ceiling", ".3f"),
         ),
         flush=True,
@@ -283,6 +304,9 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--warmup", type=int, default=10, help="untimed policy steps first (compile, capture)")
     p.add_argument("--iters", type=int, default=5, help="timed PPO iterations")
     p.add_argument("--warmup-iters", type=int, default=1, help="untimed PPO iterations first")
+    p.add_argument("--env-modes", nargs="+", default=None, choices=["graph", "eager"],
+                   help="env stepping modes to time (default: graph eager on warp+cuda, eager otherwise); "
+                        "training runs on the first")  # fmt: skip
     p.add_argument("--skip-train", action="store_true")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="write meta + rows as JSON here")
@@ -290,6 +314,9 @@ def parse(argv=None) -> argparse.Namespace:
     cuda = a.device.startswith("cuda")
     a.num_envs = a.num_envs or ([4096, 8192, 16384] if cuda else [4, 16])
     a.steps = a.steps or (100 if cuda else 10)
+    a.env_modes = a.env_modes or (["graph", "eager"] if cuda and a.backend == "warp" else ["eager"])
+    if "graph" in a.env_modes and not (cuda and a.backend == "warp"):
+        raise SystemExit("--env-modes graph needs --device cuda --backend warp")
     names = {v: k for k, v in tasks.MOTIONS.items()}
     if a.motion not in names:
         raise SystemExit(f"--motion {a.motion!r}: not a built-in motion; choose one of {sorted(names)}")
@@ -305,7 +332,7 @@ def main(argv=None) -> list[dict]:
     print(f"# throughput on {a.device} ({device_name(a.device)}), backend={a.backend}, motion={a.motion}, "
           f"{a.steps} timed steps after {a.warmup}, {a.iters} PPO iterations after {a.warmup_iters}")
     print("# ms/step: median per policy step (train: collection time / 24); collect/update: ms per iteration")
-    print(HEAD.format("section", "variant", "N", "env-steps/s", "ms/step", "collect ms", "update ms",
+    print(HEAD.format("section", "variant", "mode", "N", "env-steps/s", "ms/step", "collect ms", "update ms",
                       "H/BM", "of_ceil"))  # fmt: skip
     rows = run(a)
     print("# all rows (with ratios):")

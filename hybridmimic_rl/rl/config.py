@@ -74,6 +74,9 @@ class RunnerCfg:
     logger: str = "tensorboard"
     obs_groups: dict = field(default_factory=lambda: {"actor": ["policy"], "critic": ["policy", "critic"]})
     check_for_nan: bool = True
+    # TF32 tensor-core matmuls for the actor / critic (rollout inference and PPO update) on cuda;
+    # the env keeps IEEE fp32. Ours, not rsl-rl's (HybridRunner reads it).
+    tf32: bool = True
     algorithm: PpoCfg = field(default_factory=PpoCfg)
     actor: ActorCfg = field(default_factory=ActorCfg)
     critic: CriticCfg = field(default_factory=CriticCfg)

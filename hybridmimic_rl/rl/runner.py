@@ -10,6 +10,9 @@ logger with every ``extras["log"]`` term — is rsl-rl's):
 * SIGINT / SIGTERM request a stop: the run finishes the current env step, saves a checkpoint of
   the last completed iteration and returns (a second Ctrl-C raises ``KeyboardInterrupt``).
 * ``_configure_multi_gpu`` accepts CPU ranks with ``gloo`` (:mod:`hybridmimic_rl.rl.distributed`).
+* ``tf32`` (runner config, default on): the actor / critic matmuls of the rollout and the PPO
+  update use TF32 tensor cores on cuda (:func:`tf32_matmul`); the env's own torch maths stays
+  IEEE fp32. The update of the Table IV networks is matmul-bound in fp32 (docs/PERF.md).
 * One progress line per iteration: step reward, ``tracking`` (the per-step sum of the six tracking
   terms) and ``falls/1k`` (early terminations per 1000 env steps), also in TensorBoard ``Train/*``.
 """
@@ -33,6 +36,28 @@ from rsl_rl.utils import check_nan
 from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
 from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
+
+
+@contextlib.contextmanager
+def tf32_matmul(enabled: bool):
+    """cuBLAS fp32 matmuls as TF32 inside the block (``enabled``), the previous setting after."""
+    m = torch.backends.cuda.matmul
+    if not enabled:
+        yield
+        return
+    new_api = hasattr(m, "fp32_precision")  # torch >= 2.9; allow_tf32 before
+    old = m.fp32_precision if new_api else m.allow_tf32
+    if new_api:
+        m.fp32_precision = "tf32"
+    else:
+        m.allow_tf32 = True
+    try:
+        yield
+    finally:
+        if new_api:
+            m.fp32_precision = old
+        else:
+            m.allow_tf32 = old
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
@@ -132,6 +157,8 @@ class HybridRunner(OnPolicyRunner):
         total_it = start_it + num_learning_iterations
         self._session_time = 0.0  # wall time of this call's iterations (ETA; tot_time spans resumes)
         status = "done"
+        use_tf32 = bool(self.cfg.get("tf32", False)) and torch.device(self.device).type == "cuda"
+        nets = lambda: tf32_matmul(use_tf32)  # noqa: E731  (the actor / critic blocks)
         try:
             for it in range(start_it, total_it):
                 t0 = time.time()
@@ -139,7 +166,8 @@ class HybridRunner(OnPolicyRunner):
                 track, falls = 0.0, 0.0  # tracking reward summed over steps; early terminations
                 with torch.inference_mode():
                     for _ in range(self.cfg["num_steps_per_env"]):
-                        actions = self.alg.act(obs)
+                        with nets():
+                            actions = self.alg.act(obs)
                         obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
                         if self.cfg.get("check_for_nan", True):
                             check_nan(obs, rewards, dones)
@@ -158,8 +186,10 @@ class HybridRunner(OnPolicyRunner):
                         break
                     collect_time = time.time() - t0
                     t1 = time.time()
-                    self.alg.compute_returns(obs)
-                loss_dict = self.alg.update()
+                    with nets():
+                        self.alg.compute_returns(obs)
+                with nets():
+                    loss_dict = self.alg.update()
                 learn_time = time.time() - t1
                 self.current_learning_iteration = it + 1
                 self._log(
