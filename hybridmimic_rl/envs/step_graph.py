@@ -67,7 +67,7 @@ class StepGraph:
         if not hasattr(g, "register_generator_state"):
             raise RuntimeError(
                 f"MimicEnv: torch {torch.__version__} cannot register a custom generator with a CUDA graph "
-                "(needs torch >= 2.5); set cuda_graph=false to step eagerly"
+                "(needs torch >= 2.5); set cuda_graph=False (train.py: env.cuda_graph=false) to step eagerly"
             )
         g.register_generator_state(env.gen)
         cur = torch.cuda.current_stream(env.device)
@@ -79,7 +79,7 @@ class StepGraph:
         except Exception as err:
             raise RuntimeError(
                 f"MimicEnv: capturing the env step as a CUDA graph failed ({type(err).__name__}: {err}); "
-                "set cuda_graph=false (e.g. `python train.py task=... cuda_graph=false`) to step eagerly"
+                "set cuda_graph=False (`python train.py task=... env.cuda_graph=false`) to step eagerly"
             ) from err
         cur.wait_stream(self.stream)
         return g
