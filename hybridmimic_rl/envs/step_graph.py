@@ -33,12 +33,13 @@ class StepGraph:
     """Replays ``env._step_core(actions)`` as one CUDA graph; ``actions`` go through a static buffer."""
 
     def __init__(self, env, warmup: int = 2) -> None:
-        if env.device.type != "cuda":
-            raise ValueError(f"StepGraph needs a cuda env, got device {env.device}")
+        if env.device.type != "cuda" or not hasattr(env.sim, "external_capture"):
+            raise ValueError(f"StepGraph needs the warp backend on cuda, got {env.sim.name} on {env.device}")
         self.env = env
         self.warmup = int(warmup)
         self.actions = torch.zeros(env.num_envs, env.num_actions, device=env.device)
         self.stream = torch.cuda.Stream(device=env.device)
+        env.sim.warp_stream(self.stream)  # the backend's Warp handle of it, made before any capture
         self.graph: torch.cuda.CUDAGraph | None = None
         self.replays = 0
 

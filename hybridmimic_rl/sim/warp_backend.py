@@ -6,7 +6,8 @@ Substep (see ``base``)::
 
 On cuda, ``step(n)`` (n substeps + hook) is captured once as a CUDA graph with
 ``wp.ScopedCapture`` and replayed (re-captured when the hook or n changes); on cpu it runs
-eagerly.  Warp runs on its own stream; each public call orders it against torch's current
+eagerly; inside a caller's ``torch.cuda.graph`` capture (``external_capture``, the env's whole-step
+graph) the same kernels are recorded inline into that capture.  Warp runs on its own stream; each public call orders it against torch's current
 stream with stream waits (no host sync).  Domain randomisation writes the batched model arrays
 in place, so a captured graph stays valid.  Overflow of the contact/constraint buffers is
 detected on the host in ``check()`` (mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``).
@@ -89,6 +90,7 @@ class WarpBackend:
         self._graphs: dict[int, object] = {}
         self._stale = False
         self._external = False  # inside a caller's torch CUDA-graph capture (``external_capture``)
+        self._ext_streams: dict[int, object] = {}  # torch stream handle -> its Warp wrapper
         with self._ordered():
             self._step1()
 
@@ -143,6 +145,14 @@ class WarpBackend:
                 yield
             ts.wait_stream(ws)
 
+    def warp_stream(self, torch_stream: torch.cuda.Stream):
+        """The Warp wrapper of a torch stream, made once per stream (call it before a capture:
+        ``external_capture`` then creates nothing while the stream is capturing)."""
+        key = torch_stream.cuda_stream
+        if key not in self._ext_streams:
+            self._ext_streams[key] = wp.stream_from_torch(torch_stream)
+        return self._ext_streams[key]
+
     @contextlib.contextmanager
     def external_capture(self):
         """Join a CUDA-graph capture the caller runs with ``torch.cuda.graph`` (the env's whole-step
@@ -154,7 +164,7 @@ class WarpBackend:
             raise RuntimeError("sim(warp): external_capture needs a cuda device")
         if not torch.cuda.is_current_stream_capturing():
             raise RuntimeError("sim(warp): external_capture must run inside a torch.cuda.graph capture")
-        ws = wp.stream_from_torch(torch.cuda.current_stream(self.device))
+        ws = self.warp_stream(torch.cuda.current_stream(self.device))
         with wp.ScopedDevice(self.wp_device), wp.ScopedStream(ws, sync_enter=False):
             wp.capture_begin(
                 device=self.wp_device, stream=ws, external=True, capture_mode=wp.CaptureMode.THREAD_LOCAL
