@@ -17,7 +17,8 @@ For every env count N, on one device:
    around the physics graph).
 3. ``train``: the runner ``train.py`` uses (``HybridRunner``: rsl-rl 5.5.1 PPO, Table IV network,
    24 steps/env, TF32 actor / critic matmuls on cuda) built from ``tasks.get_cfgs``, logging to a
-   temporary TensorBoard directory as a real run does, on the first env mode; ``--warmup-iters``
+   temporary TensorBoard directory as a real run does, on the first env mode that steps (a mode
+   whose env fails, e.g. a failed capture, is recorded with its error); ``--warmup-iters``
    untimed iterations, then ``--iters`` timed ones; collection and update times are the runner's
    own ``collect_time`` / ``learn_time`` per iteration (read from its ``logger.log`` call).
 
@@ -238,16 +239,23 @@ def run(args) -> list[dict]:
                      **bench_physics(args, N, env_cfg)})  # fmt: skip
         print_row(rows[-1])
         for v in args.variants:
+            trained = args.skip_train
             for mode in args.env_modes:
                 task_id = f"{base}-{v}"
-                env, agent_cfg, cfg = make_env(args, task_id, N, mode)
                 row = {"section": "env", "variant": v, "mode": mode, "num_envs": N}
-                rows.append({**row, **bench_env(args, env)})
+                try:
+                    env, agent_cfg, cfg = make_env(args, task_id, N, mode)
+                    rows.append({**row, **bench_env(args, env)})
+                except RuntimeError as err:  # e.g. a failed capture: recorded, the other modes still run
+                    print(f"# {v} {mode}: FAILED: {err}", flush=True)
+                    rows.append({**row, "error": str(err)})
+                    continue
                 print_row(rows[-1])
-                if not args.skip_train and mode == args.env_modes[0]:
+                if not trained:  # training on the first mode that steps
                     train = bench_train(args, env, agent_cfg, cfg, task_id)
                     rows.append({"section": "train", "variant": v, "mode": mode, "num_envs": N, **train})
                     print_row(rows[-1])
+                    trained = True
                 env.close()
                 del env
                 if args.device.startswith("cuda"):
@@ -259,8 +267,8 @@ def run(args) -> list[dict]:
 def add_ratios(rows: list[dict]) -> None:
     """``H_over_BM``: time ratio Hybrid / BeyondMimic (same section, mode, N); ``of_ceiling``:
     env-steps/s / physics ceiling (same N)."""
-    key = {(r["section"], r["variant"], r["mode"], r["num_envs"]): r for r in rows}
-    for r in rows:
+    key = {(r["section"], r["variant"], r["mode"], r["num_envs"]): r for r in rows if "error" not in r}
+    for r in key.values():
         ceil = key.get(("physics", "-", "-", r["num_envs"]))
         if r["section"] != "physics" and ceil is not None:
             r["of_ceiling"] = r["env_steps_per_s"] / ceil["env_steps_per_s"]
@@ -337,7 +345,8 @@ def main(argv=None) -> list[dict]:
     rows = run(a)
     print("# all rows (with ratios):")
     for r in rows:
-        print_row(r)
+        if "error" not in r:
+            print_row(r)
     if a.out:
         meta = {
             "date": datetime.date.today().isoformat(),
