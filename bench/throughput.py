@@ -208,6 +208,7 @@ def bench_train(args, env, agent_cfg, env_cfg, task_id: str) -> dict:
     _sync(env.device)
     wall = time.perf_counter() - t0
     shutil.rmtree(log_dir, ignore_errors=True)
+    update_ms = update_precision_ms(runner, env.device) if env.device.type == "cuda" else {}
     timed = per_it[args.warmup_iters :]
     steps = train_cfg["num_steps_per_env"]
     collect = statistics.median(c for c, _ in timed)
@@ -224,7 +225,28 @@ def bench_train(args, env, agent_cfg, env_cfg, task_id: str) -> dict:
         "n_timed": len(timed),
         "hidden_dims": list(train_cfg["actor"]["hidden_dims"]),
         "tf32": bool(train_cfg.get("tf32", False)),
+        **update_ms,
     }
+
+
+def update_precision_ms(runner, dev: torch.device, repeats: int = 2) -> dict:
+    """The PPO update alone on the last rollout (storage keeps it after ``learn``), fp32 vs TF32
+    matmuls side by side: median ms of ``repeats`` synced calls each (it also moves the adaptive
+    learning rate; the bench's timed iterations are done by then)."""
+    from hybridmimic_rl.rl.runner import tf32_matmul
+
+    out = {}
+    for name, on in (("update_ms_fp32", False), ("update_ms_tf32", True)):
+        times = []
+        for _ in range(repeats):
+            _sync(dev)
+            t0 = time.perf_counter()
+            with tf32_matmul(on):
+                runner.alg.update()
+            _sync(dev)
+            times.append(1e3 * (time.perf_counter() - t0))
+        out[name] = statistics.median(times)
+    return out
 
 
 # ---------------------------------------------------------------------------------- driver
@@ -281,6 +303,10 @@ HEAD = "{:8} {:12} {:6} {:>7} {:>14} {:>10} {:>11} {:>11} {:>6} {:>10}"
 
 
 def print_row(r: dict) -> None:
+    if "update_ms_fp32" in r:
+        fp32, tf32 = r["update_ms_fp32"], r["update_ms_tf32"]
+        print(f"#   PPO update alone: fp32 {fp32:.1f} ms, TF32 {tf32:.1f} ms", flush=True)
+
     def f(k: str, fmt: str) -> str:
         return format(r[k], fmt) if k in r else "-"
 
