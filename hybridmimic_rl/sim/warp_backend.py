@@ -8,9 +8,10 @@ On cuda, ``step(n)`` (n substeps + hook) is captured once as a CUDA graph with
 ``wp.ScopedCapture`` and replayed (re-captured when the hook or n changes); on cpu it runs
 eagerly; inside a caller's ``torch.cuda.graph`` capture (``external_capture``, the env's whole-step
 graph) the same kernels are recorded inline into that capture.  Warp runs on its own stream;
-each public call orders it against torch's current stream with stream waits (no host sync).  Domain randomisation writes the batched model arrays
-in place, so a captured graph stays valid.  Overflow of the contact/constraint buffers is
-detected on the host in ``check()`` (mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``).
+each public call orders it against torch's current stream with stream waits (no host sync).
+Domain randomisation writes the batched model arrays in place, so a captured graph stays valid.
+Overflow of the contact/constraint buffers is detected on the host in ``check()``
+(mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``).
 """
 
 from __future__ import annotations
