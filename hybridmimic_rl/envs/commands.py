@@ -142,9 +142,8 @@ class AdaptiveSampler:
         self.device = device
         self.gen = generator
         self.failed_count = torch.zeros(self.num_bins, device=device)
-        k = torch.tensor([cfg.adaptive_lambda**i for i in range(cfg.adaptive_kernel_size)], device=device)
-        self.kernel = k / k.sum()
-        self._kernel_w = [float(v) for v in self.kernel]  # python floats: no device reads per step
+        k = [cfg.adaptive_lambda**i for i in range(cfg.adaptive_kernel_size)]
+        self.kernel = [v / sum(k) for v in k]  # python floats: no device reads per step
 
     def bin_of(self, time_s: torch.Tensor) -> torch.Tensor:
         b = (time_s / max(self.duration, 1e-9) * self.num_bins).long()
@@ -166,10 +165,10 @@ class AdaptiveSampler:
         forward-looking kernel ``lambda^k`` (k < kernel_size) with the last bin replicated past the
         end, written as a sum of shifted copies (elementwise ops only: no cuDNN in a captured step)."""
         p = self.failed_count + self.cfg.adaptive_uniform_ratio / self.num_bins
-        K = self.kernel.numel()
+        K = len(self.kernel)
         if K > 1:
             padded = torch.cat([p, p[-1:].expand(K - 1)])
-            p = sum(self._kernel_w[k] * padded[k : k + self.num_bins] for k in range(K))
+            p = sum(w * padded[k : k + self.num_bins] for k, w in enumerate(self.kernel))
         return p / p.sum()
 
     def sample(self, k: int) -> torch.Tensor:

@@ -41,7 +41,6 @@ class StepGraph:
         self.stream = torch.cuda.Stream(device=env.device)
         env.sim.warp_stream(self.stream)  # the backend's Warp handle of it, made before any capture
         self.graph: torch.cuda.CUDAGraph | None = None
-        self.replays = 0
 
     def __call__(self, actions: torch.Tensor) -> None:
         """One env step on ``actions (N, A)`` (already checked by the env)."""
@@ -53,7 +52,6 @@ class StepGraph:
         if self.graph is None:
             self.graph = self._capture()
         self.graph.replay()
-        self.replays += 1
 
     def _on_stream(self, fn) -> None:
         cur = torch.cuda.current_stream(self.env.device)
@@ -71,16 +69,17 @@ class StepGraph:
                 "(needs torch >= 2.5); set cuda_graph=False (train.py: env.cuda_graph=false) to step eagerly"
             )
         g.register_generator_state(env.gen)
-        cur = torch.cuda.current_stream(env.device)
-        self.stream.wait_stream(cur)
-        try:
+
+        def record() -> None:
             with torch.cuda.graph(g, stream=self.stream, capture_error_mode="thread_local"):
                 with env.sim.external_capture():
                     env._step_core(self.actions)
+
+        try:
+            self._on_stream(record)
         except Exception as err:
             raise RuntimeError(
                 f"MimicEnv: capturing the env step as a CUDA graph failed ({type(err).__name__}: {err}); "
                 "set cuda_graph=False (`python train.py task=... env.cuda_graph=false`) to step eagerly"
             ) from err
-        cur.wait_stream(self.stream)
         return g

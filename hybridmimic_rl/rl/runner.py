@@ -45,19 +45,14 @@ def tf32_matmul(enabled: bool):
     if not enabled:
         yield
         return
-    new_api = hasattr(m, "fp32_precision")  # torch >= 2.9; allow_tf32 before
-    old = m.fp32_precision if new_api else m.allow_tf32
-    if new_api:
-        m.fp32_precision = "tf32"
-    else:
-        m.allow_tf32 = True
+    # torch >= 2.9: fp32_precision; allow_tf32 before
+    name, value = ("fp32_precision", "tf32") if hasattr(m, "fp32_precision") else ("allow_tf32", True)
+    old = getattr(m, name)
+    setattr(m, name, value)
     try:
         yield
     finally:
-        if new_api:
-            m.fp32_precision = old
-        else:
-            m.allow_tf32 = old
+        setattr(m, name, old)
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
