@@ -8,6 +8,7 @@ from __future__ import annotations
 import pytest
 import torch
 from test_env_mimic import make_env, short_clip
+from torch.utils._python_dispatch import TorchDispatchMode
 
 from hybridmimic_rl.envs import MimicEnvCfg
 from hybridmimic_rl.envs.commands import RefState
@@ -80,3 +81,64 @@ def test_cuda_graph_switch_is_validated():
         MimicEnvCfg(backend="mjc", cuda_graph=True).validate()
     with pytest.raises(ValueError, match="cuda_graph must be None, True or False"):
         MimicEnvCfg(cuda_graph="yes").validate()
+
+
+class HostReadDetector(TorchDispatchMode):
+    """Records the torch ops that read device data on the host (or copy host data in): under CUDA
+    graph capture each of them raises or freezes a value. ``paused`` skips the simulator's own calls
+    (on the cpu backend they are MuJoCo C; on cuda they are Warp kernels recorded into the graph)."""
+
+    SYNC = {"_local_scalar_dense", "nonzero", "masked_select", "masked_scatter", "unique_consecutive",
+            "_unique2", "unique_dim", "equal", "lift_fresh", "lift_fresh_copy", "bincount"}  # fmt: skip
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.found: list[str] = []
+        self.paused = False
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        name = func.overloadpacket.__name__
+        if not self.paused:
+            bool_index = name in ("index", "index_put", "index_put_") and any(
+                isinstance(i, torch.Tensor) and i.dtype == torch.bool for i in (args[1] or ())
+            )
+            no_size = name == "repeat_interleave" and kwargs.get("output_size") is None
+            if name in self.SYNC or bool_index or no_size:
+                self.found.append(str(func))
+        return func(*args, **kwargs)
+
+
+def paused_calls(det: HostReadDetector, obj, names) -> None:
+    for n in names:
+        f = getattr(obj, n)
+
+        def wrapped(*a, _f=f, **k):
+            det.paused = True
+            try:
+                return _f(*a, **k)
+            finally:
+                det.paused = False
+
+        setattr(obj, n, wrapped)
+
+
+@pytest.mark.parametrize("variant", ["hybrid_fcs", "hybrid", "beyondmimic"])
+def test_captured_step_core_reads_nothing_on_the_host(variant):
+    """The step core as it is captured on cuda (``_graph_mode``), op by op: no ``.item()``/``bool()``,
+    no ``nonzero``/boolean indexing, no tensors made from host data — across resets, pushes and
+    domain randomisation. The detector itself is checked to see a boolean mask index."""
+    env = make_env(short_clip(frames=8), variant, num_envs=3, events__push_interval_s=(0.02, 0.04))
+    env._graph_mode = True
+    det = HostReadDetector()
+    paused_calls(det, env.sim, ("step", "reset_masked"))
+    dones = []
+    with det:
+        for _ in range(10):
+            env._step_core(0.3 * torch.randn(3, env.num_actions))
+            dones.append(env._out["dones"].clone())
+    assert torch.stack(dones).any()
+    assert not det.found, f"host reads in the captured step core: {sorted(set(det.found))}"
+    with det:
+        env.phase_s[env.phase_s > 0] = 0.0
+    assert any("index_put" in f for f in det.found), det.found

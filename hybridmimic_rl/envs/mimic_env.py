@@ -134,7 +134,8 @@ class MimicEnv(VecEnv):
                 E.randomize_com(self.sim, cfg.events, self.gen)
             if cfg.events.foot_friction is not None:
                 E.randomize_friction(self.sim, cfg.events, self.gen)
-        self._graph = None
+        # the step core as it is captured: no host reads (no shortcuts, health check outside)
+        self._graph_mode, self._graph = cfg.uses_cuda_graph, None
         self.ref: RefState = self.motion.sample(self.phase_s)
         self._reset_masked(torch.ones(N, dtype=torch.bool, device=dev), pushes=False)
         policy, critic = self._compute_obs()
@@ -199,7 +200,7 @@ class MimicEnv(VecEnv):
             self.xddot_sim.copy_((xdot - c.xdot_prev) / self.cfg.physics_dt)
 
         failed = T.physics_failure(self.sim.qpos, self.sim.qvel, self.cfg.terminations.max_abs_qvel)
-        if self._graph is None:  # eager: the host check amends this step (cpu: every step)
+        if not self._graph_mode:  # eager: the host check amends this step (cpu: every step)
             if self._check_due():
                 failed[self._backend_check()] = True
         else:  # graph: worlds the host check after the previous replay reported
@@ -325,8 +326,9 @@ class MimicEnv(VecEnv):
         push timer of a reset env restarts, and a due env gets the push velocity on top of its
         (possibly just reset) state."""
         N, dev, ev = self.num_envs, self.device, self.cfg.events
-        # on the cpu a host check is free: skip drawing reset states when no env is done
-        any_done = dev.type != "cpu" or bool(done.any())
+        # eager on the cpu a host read is free: skip drawing reset states when no env is done
+        host = dev.type == "cpu" and not self._graph_mode
+        any_done = not host or bool(done.any())
         qpos, qvel = self.sim.qpos, self.sim.qvel
         if any_done:
             fixed = self.cfg.command.fixed_start_phase
@@ -350,7 +352,7 @@ class MimicEnv(VecEnv):
         if pushes and ev.enabled:
             self.push_timer += self.dt
             due = self.push_timer >= self.push_interval
-            if dev.type != "cpu" or bool(due.any()):
+            if not host or bool(due.any()):
                 qvel = torch.where(due[:, None], E.push_qvel(qvel, ev, self.gen), qvel)
                 self.push_timer.masked_fill_(due, 0.0)
                 interval = E.sample_push_interval(ev, N, dev, self.gen)
