@@ -5,7 +5,8 @@
 # T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts, TP_EXTRA
 # extra throughput.py arguments (e.g. --skip-train), CTRL_SIZES / CTRL_EXTRA the controller
 # bench's sizes and extra arguments (e.g. --no-compile), BD_STEPS the breakdown's timed steps,
-# TP_ITERS the timed PPO iterations, CHECK_STEPS the policy steps of check_cuda.
+# TP_ITERS the timed PPO iterations, CHECK_STEPS the policy steps of check_cuda, PROFILE_EXTRA extra
+# profile_step.py arguments (e.g. --graph).
 #   OUT=/some/dir bash bench/gpu_suite.sh                       (on the device machine, after staging; ~10 min)
 #   OUT=/some/dir SECTIONS="controller breakdown" bash bench/gpu_suite.sh
 set -u
@@ -21,7 +22,7 @@ for s in $SECTIONS; do
     check_cuda) run ${T_CHECK:-90} check_cuda python3 bench/check_cuda.py --num-envs 256 --steps ${CHECK_STEPS:-50} ;;
     controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes ${CTRL_SIZES:-4096 8192 16384} --iters 30 --block-dims ${BLOCK_DIMS:-64 256 32} ${CTRL_EXTRA:-} --out "$OUT/controller.json" ;;
     breakdown) run ${T_BREAKDOWN:-90} breakdown python3 bench/step_breakdown.py --device cuda --num-envs 8192 --steps ${BD_STEPS:-30} --out "$OUT/breakdown.json" ;;
-    profile) run 60 profile python3 bench/profile_step.py --device cuda --num-envs 8192 ;;
+    profile) run ${T_PROFILE:-60} profile python3 bench/profile_step.py --device cuda --num-envs 8192 ${PROFILE_EXTRA:-} ;;
     throughput) run ${T_THROUGHPUT:-170} throughput python3 bench/throughput.py --device cuda --num-envs ${TP_SIZES:-4096 8192 16384} --iters ${TP_ITERS:-3} --steps 50 ${TP_EXTRA:-} --out "$OUT/throughput.json" ;;
     *) echo "unknown section $s" ;;
   esac
