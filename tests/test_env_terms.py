@@ -407,3 +407,15 @@ def test_motion_tensors_sample_matches_numpy_interpolation():
     np.testing.assert_allclose(ref.body_quat_w.numpy(), q, atol=2e-5)  # float32 times: a is good to ~3e-5
     nearer = np.where(a[:, None] < 0.5, clip.contact[i0], clip.contact[i0 + 1])
     np.testing.assert_array_equal(ref.contact.numpy(), nearer)
+
+
+def test_projected_gravity_against_scipy():
+    """World (0, 0, -1) in the body frame: R^T (0, 0, -1) with SciPy's rotation (scalar-last)."""
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(64, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).inv().apply([0.0, 0.0, -1.0])
+    got = M.projected_gravity(torch.from_numpy(q)).numpy()
+    np.testing.assert_allclose(got, ref, atol=1e-12)
+    roll90 = torch.tensor([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0], dtype=torch.float64)
+    np.testing.assert_allclose(M.projected_gravity(roll90).numpy(), [0.0, -1.0, 0.0], atol=1e-12)

@@ -82,7 +82,8 @@ def normalize(q: torch.Tensor) -> torch.Tensor:
 
 
 def projected_gravity(q: torch.Tensor) -> torch.Tensor:
-    """World gravity direction (0, 0, -1) in the body frame of the unit quaternion ``q`` (w, x, y, z):
-    minus the third row of its rotation matrix (closed form: no constant made from host data)."""
-    w, x, y, z = q.unbind(-1)
-    return torch.stack([2 * (w * y - x * z), -2 * (y * z + w * x), 2 * (x * x + y * y) - 1], dim=-1)
+    """World gravity direction (0, 0, -1) in the body frame of ``q`` (the constant is written by
+    ``fill_``: no tensor made from host data, so a CUDA-graph capture has nothing to freeze)."""
+    g = torch.zeros(q.shape[:-1] + (3,), dtype=q.dtype, device=q.device)
+    g[..., 2].fill_(-1.0)
+    return quat_apply_inverse(q, g)
