@@ -1,20 +1,28 @@
-"""rsl-rl ``OnPolicyRunner`` with atomic checkpoints, clean Ctrl-C, one-line progress, gloo DDP.
+"""rsl-rl's ``OnPolicyRunner`` with atomic checkpoints, clean Ctrl-C, one-line progress, gloo DDP.
 
-Differences from rsl-rl 5.5.1's runner (everything else — PPO, storage, models, the TensorBoard
-logger with every ``extras["log"]`` term — is rsl-rl's):
+The training loop is rsl-rl 5.5.1's own ``OnPolicyRunner.learn``; this runner only hooks into it:
 
-* ``iter`` in a checkpoint is the number of *completed* iterations, so a resumed run starts at
-  the next index (rsl-rl would repeat the saved one); checkpoints are ``model_<iter>.pt``,
-  written atomically (tmp + ``os.replace``), load with ``weights_only=True`` and carry the task id,
-  variant and both configs as JSON dicts (:mod:`hybridmimic_rl.rl.checkpoint`).
-* SIGINT / SIGTERM request a stop: the run finishes the current env step, saves a checkpoint of
-  the last completed iteration and returns (a second Ctrl-C raises ``KeyboardInterrupt``).
-* ``_configure_multi_gpu`` accepts CPU ranks with ``gloo`` (:mod:`hybridmimic_rl.rl.distributed`).
+* :class:`RolloutEnv` wraps the env the loop steps: it runs ``env.step`` with IEEE fp32 matmuls
+  (the env's maths stays fp32 under the runner's TF32 switch), sums each rollout's tracking reward
+  and early terminations on the device, and ends the rollout when a stop was requested.
+* :class:`ProgressLogger` is rsl-rl's ``Logger`` (TensorBoard, every ``extras["log"]`` term);
+  after its ``log`` of an iteration it calls :meth:`HybridRunner.end_iteration`, which records
+  the iteration, prints one progress line (step reward, ``tracking`` = the per-step sum of the
+  six tracking terms, ``falls/1k`` = early terminations per 1000 env steps, also ``Train/*`` in
+  TensorBoard), saves when due and stops when a stop was requested.
 * ``tf32`` (runner config, default on): the actor / critic matmuls of the rollout and the PPO
-  update use TF32 tensor cores on cuda (:func:`tf32_matmul`); the env's own torch maths stays
-  IEEE fp32. The update of the Table IV networks is matmul-bound in fp32 (docs/PERF.md).
-* One progress line per iteration: step reward, ``tracking`` (the per-step sum of the six tracking
-  terms) and ``falls/1k`` (early terminations per 1000 env steps), also in TensorBoard ``Train/*``.
+  update use TF32 tensor cores on cuda (:func:`tf32_matmul` around ``learn``).
+* Checkpoints: ``iter`` is the number of *completed* iterations, so a resumed run starts at the
+  next index (rsl-rl's own checkpoints would repeat the saved one); files are
+  ``model_<iter>.pt``, written atomically (tmp + ``os.replace``), load with
+  ``weights_only=True`` and carry the task id, variant and both configs as JSON dicts
+  (:mod:`hybridmimic_rl.rl.checkpoint`). Inside ``learn`` the loop's own ``save`` calls (named
+  after rsl-rl's iteration index) are ignored: :meth:`end_iteration` saves every
+  ``save_interval`` completed iterations and after the last one.
+* SIGINT / SIGTERM request a stop: the rollout ends after the current env step, a checkpoint of
+  the last completed iteration is saved and ``learn`` returns ``"interrupted"`` (a second Ctrl-C
+  raises ``KeyboardInterrupt``). Data-parallel ranks agree on the stop at the end of a rollout.
+* ``_configure_multi_gpu`` accepts CPU ranks with ``gloo`` (:mod:`hybridmimic_rl.rl.distributed`).
 """
 
 from __future__ import annotations
@@ -25,34 +33,42 @@ import io
 import os
 import signal
 import statistics
-import time
 from pathlib import Path
 
 import torch
 import torch.distributed as dist
+from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
-from rsl_rl.utils import check_nan
+from rsl_rl.utils.logger import Logger
 
 from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
 from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
 
 
-@contextlib.contextmanager
-def tf32_matmul(enabled: bool):
-    """cuBLAS fp32 matmuls as TF32 inside the block (``enabled``), the previous setting after."""
+def _cuda_fp32_precision(tf32: bool) -> contextlib.AbstractContextManager:
+    """cuBLAS fp32 matmuls as TF32 (``tf32``) or IEEE fp32 inside the block, the previous setting after."""
     m = torch.backends.cuda.matmul
-    if not enabled:
-        yield
-        return
     # torch >= 2.9: fp32_precision; allow_tf32 before
-    name, value = ("fp32_precision", "tf32") if hasattr(m, "fp32_precision") else ("allow_tf32", True)
-    old = getattr(m, name)
-    setattr(m, name, value)
-    try:
-        yield
-    finally:
-        setattr(m, name, old)
+    name, value = ("fp32_precision", "tf32" if tf32 else "ieee") if hasattr(m, "fp32_precision") else (
+        "allow_tf32", tf32
+    )  # fmt: skip
+
+    @contextlib.contextmanager
+    def block():
+        old = getattr(m, name)
+        setattr(m, name, value)
+        try:
+            yield
+        finally:
+            setattr(m, name, old)
+
+    return block()
+
+
+def tf32_matmul(enabled: bool) -> contextlib.AbstractContextManager:
+    """cuBLAS fp32 matmuls as TF32 inside the block (``enabled``), the previous setting after."""
+    return _cuda_fp32_precision(True) if enabled else contextlib.nullcontext()
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
@@ -65,6 +81,70 @@ def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor 
     if time_outs is not None:
         early = early & ~time_outs.to(dones.device).bool()
     return track, early.sum()
+
+
+class StopTraining(Exception):
+    """Raised inside rsl-rl's loop to end ``learn`` after a stop request (caught by the runner)."""
+
+
+class RolloutEnv(VecEnv):
+    """The env as the training loop sees it: same observations, rewards and dones; ``step`` runs
+    with IEEE fp32 matmuls when the runner trains in TF32, adds the step's tracking reward and
+    early terminations to the rollout sums, and raises :class:`StopTraining` when the runner's
+    stop was requested (right after the step; data-parallel: at the rollout's last step, when
+    every rank agrees)."""
+
+    def __init__(self, env: VecEnv, runner: HybridRunner, steps_per_rollout: int, ieee_step: bool) -> None:
+        self.env, self.runner = env, runner
+        self.num_envs, self.num_actions = env.num_envs, env.num_actions
+        self.max_episode_length, self.device, self.cfg = env.max_episode_length, env.device, env.cfg
+        self.steps_per_rollout, self.ieee_step = steps_per_rollout, ieee_step
+        self.reset_sums()
+
+    def reset_sums(self) -> None:
+        self.steps, self.reward_sum, self.tracking_sum, self.falls = 0, 0.0, 0.0, 0.0
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return self.env.episode_length_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.env.episode_length_buf = value
+
+    def get_observations(self):
+        return self.env.get_observations()
+
+    def step(self, actions: torch.Tensor):
+        with _cuda_fp32_precision(False) if self.ieee_step else contextlib.nullcontext():
+            obs, rewards, dones, extras = self.env.step(actions)
+        track, falls = tracking_and_falls(extras, dones)
+        self.steps += 1
+        self.reward_sum = self.reward_sum + rewards.mean()
+        self.tracking_sum, self.falls = self.tracking_sum + track, self.falls + falls
+        r = self.runner
+        if r.is_distributed:
+            if self.steps % self.steps_per_rollout == 0 and r.stop_agreed():
+                raise StopTraining
+        elif r.stop_requested:
+            raise StopTraining
+        return obs, rewards, dones, extras
+
+
+class ProgressLogger(Logger):
+    """rsl-rl's ``Logger``; its full per-iteration block is printed only with ``print_block``, and
+    each ``log`` ends with the runner's :meth:`HybridRunner.end_iteration`."""
+
+    def __init__(self, runner: HybridRunner, print_block: bool, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.runner, self.print_block = runner, print_block
+
+    def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
+            loss_dict: dict, *args, **kwargs) -> None:  # fmt: skip
+        sink = contextlib.nullcontext() if self.print_block else contextlib.redirect_stdout(io.StringIO())
+        with sink:
+            super().log(it, start_it, total_it, collect_time, learn_time, loss_dict, *args, **kwargs)
+        self.runner.end_iteration(it, start_it, total_it, collect_time, learn_time, loss_dict)
 
 
 class HybridRunner(OnPolicyRunner):
@@ -83,11 +163,19 @@ class HybridRunner(OnPolicyRunner):
     ) -> None:
         self._dist_backend = dist_backend
         self.task_id, self.variant, self.env_cfg_plain = task_id, variant, env_cfg
-        self.print_block = print_block
-        self._stop_requested = False
+        self.stop_requested = False
         self.last_saved: Path | None = None
+        self._saved_iter: int | None = None  # completed-iteration count of the last checkpoint written
+        self._learning = False
         self.history: list[dict] = []  # per-iteration summary (what the progress line prints)
-        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        self.use_tf32 = bool(train_cfg.get("tf32", False)) and torch.device(device).type == "cuda"
+        rollout_env = RolloutEnv(env, self, int(train_cfg["num_steps_per_env"]), self.use_tf32)
+        super().__init__(rollout_env, train_cfg, log_dir=log_dir, device=device)
+        self.logger = ProgressLogger(
+            self, print_block, log_dir=log_dir, cfg=self.cfg, env_cfg=env.cfg, num_envs=env.num_envs,
+            is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
+            gpu_global_rank=self.gpu_global_rank, device=self.device,
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- distributed
     def _configure_multi_gpu(self) -> None:
@@ -113,133 +201,79 @@ class HybridRunner(OnPolicyRunner):
 
     # ---------------------------------------------------------------- signals
     def request_stop(self, *_args) -> None:
-        if self._stop_requested:
+        if self.stop_requested:
             raise KeyboardInterrupt
-        self._stop_requested = True
+        self.stop_requested = True
         if self.is_main:
             print("\n[train] stop requested: saving a checkpoint after the current step ...", flush=True)
 
-    def _install_signal_handlers(self) -> dict:
+    def stop_agreed(self) -> bool:
+        """Whether a stop was requested (on any rank, data-parallel: one all-reduce)."""
+        if not self.is_distributed:
+            return self.stop_requested
+        flag = torch.tensor([1.0 if self.stop_requested else 0.0], device=self.device)
+        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+        return bool(flag.item() > 0)
+
+    @contextlib.contextmanager
+    def _signal_handlers(self):
         old = {}
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
                 old[sig] = signal.signal(sig, self.request_stop)
             except ValueError:  # not the main thread
                 pass
-        return old
-
-    def _stop_agreed(self) -> bool:
-        if not self.is_distributed:
-            return self._stop_requested
-        flag = torch.tensor([1.0 if self._stop_requested else 0.0], device=self.device)
-        dist.all_reduce(flag, op=dist.ReduceOp.MAX)
-        return bool(flag.item() > 0)
+        try:
+            yield
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
 
     # ---------------------------------------------------------------- training loop
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> str:
-        """Train; returns ``"done"`` or ``"interrupted"``. Saves every ``save_interval`` and at the end."""
-        if init_at_random_ep_len:
-            self.env.episode_length_buf = torch.randint_like(
-                self.env.episode_length_buf, high=int(self.env.max_episode_length)
-            )
-        obs = self.env.get_observations().to(self.device)
-        self.alg.train_mode()
-        if self.is_distributed:
-            self.alg.broadcast_parameters()
-        self.logger.init_logging_writer()
-        old_handlers = self._install_signal_handlers()
-        start_it = self.current_learning_iteration
-        total_it = start_it + num_learning_iterations
+        """rsl-rl's ``learn``; returns ``"done"`` or ``"interrupted"``. Saves every ``save_interval``
+        completed iterations, after the last one, and on a stop."""
+        start = self.current_learning_iteration
         self._session_time = 0.0  # wall time of this call's iterations (ETA; tot_time spans resumes)
+        self.env.reset_sums()
         status = "done"
-        use_tf32 = bool(self.cfg.get("tf32", False)) and torch.device(self.device).type == "cuda"
-        nets = lambda: tf32_matmul(use_tf32)  # noqa: E731  (the actor / critic blocks)
+        self._learning = True
         try:
-            for it in range(start_it, total_it):
-                t0 = time.time()
-                step_rew, n_steps = 0.0, 0
-                track, falls = 0.0, 0.0  # tracking reward summed over steps; early terminations
-                with torch.inference_mode():
-                    for _ in range(self.cfg["num_steps_per_env"]):
-                        with nets():
-                            actions = self.alg.act(obs)
-                        obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                        if self.cfg.get("check_for_nan", True):
-                            check_nan(obs, rewards, dones)
-                        obs, rewards = obs.to(self.device), rewards.to(self.device)
-                        dones = dones.to(self.device)
-                        self.alg.process_env_step(obs, rewards, dones, extras)
-                        self.logger.process_env_step(rewards, dones, extras, None)
-                        step_rew, n_steps = step_rew + rewards.mean(), n_steps + 1
-                        d_track, d_falls = tracking_and_falls(extras, dones)
-                        track, falls = track + d_track, falls + d_falls
-                        if self._stop_requested and not self.is_distributed:
-                            break
-                    if self._stop_agreed():
-                        status = "interrupted"
-                        self.alg.storage.clear()
-                        break
-                    collect_time = time.time() - t0
-                    t1 = time.time()
-                    with nets():
-                        self.alg.compute_returns(obs)
-                with nets():
-                    loss_dict = self.alg.update()
-                learn_time = time.time() - t1
-                self.current_learning_iteration = it + 1
-                self._log(
-                    it,
-                    start_it,
-                    total_it,
-                    collect_time,
-                    learn_time,
-                    loss_dict,
-                    float(step_rew / max(n_steps, 1)),
-                    float(track / max(n_steps, 1)),
-                    float(falls) / max(n_steps * self.env.num_envs, 1) * 1000.0,
-                )
-                if self._stop_agreed():
-                    status = "interrupted"
-                    break
-                if self.current_learning_iteration % self.cfg["save_interval"] == 0:
-                    self.save_numbered()
+            with self._signal_handlers(), tf32_matmul(self.use_tf32):
+                super().learn(num_learning_iterations, init_at_random_ep_len)
+        except StopTraining:
+            status = "interrupted"
+            self.alg.storage.clear()
         finally:
-            for sig, h in old_handlers.items():
-                signal.signal(sig, h)
-        self.save_numbered()
-        if self.logger.writer is not None:
+            self._learning = False
+        if self._saved_iter != self.current_learning_iteration or self.current_learning_iteration == start:
+            self.save_numbered()
+        if status == "interrupted" and self.logger.writer is not None:
             self.logger.writer.flush()
             self.logger.stop_logging_writer()
         return status
 
-    def _log(
-        self,
-        it,
-        start_it,
-        total_it,
-        collect_time,
-        learn_time,
-        loss_dict,
-        step_reward: float,
-        tracking: float = float("nan"),
-        falls_per_1k: float = float("nan"),
-    ) -> None:
-        """Log to rsl-rl's writer and print one line; ``tracking``: mean per-step sum of the tracking
+    def end_iteration(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
+                      loss_dict: dict) -> None:  # fmt: skip
+        """After iteration ``it`` (rsl-rl's index; called from :meth:`ProgressLogger.log`): count it
+        as completed, log and print the progress line, save when due, stop when requested."""
+        self.current_learning_iteration = it + 1
+        e = self.env
+        n = max(e.steps, 1)
+        falls_per_1k = float(e.falls) / max(e.steps * e.num_envs, 1) * 1000.0
+        self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
+                  float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k)  # fmt: skip
+        e.reset_sums()
+        if self.stop_agreed():
+            raise StopTraining
+        if (it + 1) % self.cfg["save_interval"] == 0 or it + 1 == total_it:
+            self.save_numbered()
+
+    def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float,
+             tracking: float = float("nan"), falls_per_1k: float = float("nan")) -> None:  # fmt: skip
+        """``Train/*`` scalars and one printed line; ``tracking``: mean per-step sum of the tracking
         terms; ``falls_per_1k``: early terminations per 1000 env steps of the rollout (unbiased by
         episode length, unlike the mean length of finished episodes)."""
-        sink = contextlib.nullcontext() if self.print_block else contextlib.redirect_stdout(io.StringIO())
-        with sink:
-            self.logger.log(
-                it=it,
-                start_it=start_it,
-                total_it=total_it,
-                collect_time=collect_time,
-                learn_time=learn_time,
-                loss_dict=loss_dict,
-                learning_rate=self.alg.learning_rate,
-                action_std=self.alg.get_policy().output_std,
-                rnd_weight=None,
-            )
         if not self.is_main:
             return
         lg = self.logger
@@ -253,21 +287,20 @@ class HybridRunner(OnPolicyRunner):
         sps = steps / max(collect_time + learn_time, 1e-9)
         done = it + 1 - start_it
         self._session_time += collect_time + learn_time
-        elapsed = self._session_time
-        eta = elapsed / max(done, 1) * (total_it - it - 1)
-        row = {
+        eta = self._session_time / max(done, 1) * (total_it - it - 1)
+        std = float(self.alg.get_policy().output_std.detach().mean())
+        self.history.append({
             "iteration": it + 1,
             "mean_reward": rew,
             "mean_step_reward": step_reward,
             "tracking_per_step": tracking,
             "falls_per_1k_steps": falls_per_1k,
-            "action_std": float(self.alg.get_policy().output_std.mean()),
+            "action_std": std,
             "mean_episode_length": eplen,
             "steps_per_s": sps,
             "learning_rate": self.alg.learning_rate,
             **{f"loss_{k}": v for k, v in loss_dict.items()},
-        }
-        self.history.append(row)
+        })  # fmt: skip
         print(
             f"[train] it {it + 1:>5}/{total_it} | step reward {step_reward:7.4f} | "
             f"tracking {tracking:6.4f} | falls/1k {falls_per_1k:5.1f} | "
@@ -281,7 +314,8 @@ class HybridRunner(OnPolicyRunner):
     def checkpoint_dict(self) -> dict:
         d = self.alg.save()
         d["iter"] = int(self.current_learning_iteration)
-        layout = self.env.layout() if hasattr(self.env, "layout") else None
+        inner = self.env.env
+        layout = inner.layout() if hasattr(inner, "layout") else None
         d["infos"] = make_infos(
             self.task_id,
             self.variant,
@@ -294,17 +328,26 @@ class HybridRunner(OnPolicyRunner):
         return d
 
     def save(self, path: str, infos: dict | None = None) -> None:
+        """Atomic checkpoint at ``path`` (main rank; ``infos`` are always this runner's). Inside
+        ``learn`` this ignores the loop's own calls, which rsl-rl names after its iteration index:
+        the runner saves from :meth:`end_iteration` instead (see the module docstring)."""
+        if not self._learning:
+            self._write(path)
+
+    def _write(self, path: str) -> None:
         if not self.is_main:
             return
         atomic_torch_save(self.checkpoint_dict(), path)
         self.last_saved = Path(path)
+        self._saved_iter = self.current_learning_iteration
         self.logger.save_model(path, self.current_learning_iteration)
 
     def save_numbered(self) -> Path | None:
+        """``<log dir>/model_<completed iterations>.pt`` (main rank with a log dir)."""
         if not self.is_main or self.logger.log_dir is None:
             return None
         path = os.path.join(self.logger.log_dir, f"model_{self.current_learning_iteration}.pt")
-        self.save(path)
+        self._write(path)
         print(f"[train] saved {path}", flush=True)
         return Path(path)
 
