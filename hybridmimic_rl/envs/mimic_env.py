@@ -28,6 +28,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from hybridmimic_rl.control import CentroidalParams
+from hybridmimic_rl.math.precision import fp32_matmul_precision
 from hybridmimic_rl.sim import make_backend
 from robots.t1 import constants as C
 
@@ -160,12 +161,13 @@ class MimicEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         check_actions(actions, self.num_envs, self.num_actions)
-        if self._graph is None:
-            self._step_core(actions)
-        else:
-            self._graph(actions)
-            if self._check_due():  # outside the graph: bad worlds fail in the next step
-                self._backend_failed[self._backend_check()] = True
+        with fp32_matmul_precision(tf32=False):  # the env's maths is IEEE fp32 (the networks may be TF32)
+            if self._graph is None:
+                self._step_core(actions)
+            else:
+                self._graph(actions)  # the first calls capture (under this setting), later ones replay
+                if self._check_due():  # outside the graph: bad worlds fail in the next step
+                    self._backend_failed[self._backend_check()] = True
         return self._outputs()
 
     def _step_core(self, actions: torch.Tensor) -> None:

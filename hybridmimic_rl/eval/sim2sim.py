@@ -165,27 +165,20 @@ def train_rollout(
 ) -> tuple[BaseTrajectory, np.ndarray]:
     """Deterministic policy in the task's Play twin from phase 0: the base trajectory and the joint
     positions ``(T, n)`` after every policy step."""
-    import torch
-
     from hybridmimic_rl.envs.mimic_env import MimicEnv
-    from hybridmimic_rl.rl.export import _OnnxActor, build_actor
-    from hybridmimic_rl.rl.play_cli import play_env_cfg
+    from hybridmimic_rl.rl.policy import load_policy
 
-    _, env_cfg = play_env_cfg(ckpt, None, backend, device, None)
+    policy, env_cfg = load_policy(ckpt, backend=backend, device=device)
     env_cfg.terminations.max_episode_s = max(
         env_cfg.terminations.max_episode_s, (steps + 1) * env_cfg.policy_dt
     )
     env = MimicEnv(env_cfg, clip=clip)
     try:
-        actor = _OnnxActor(build_actor(ckpt, device=str(env.device))).eval()
-        groups = ckpt["infos"]["agent_cfg"]["obs_groups"]["actor"]
         obs = env.get_observations()
         rec: list[np.ndarray] = []
         nq = int(env.sim.qpos.shape[1])
         for _ in range(steps):
-            with torch.no_grad():
-                a = actor(torch.cat([obs[g] for g in groups], dim=-1))
-            obs, _rew, dones, _extras = env.step(a)
+            obs, _rew, dones, _extras = env.step(policy(obs))
             if bool(dones[0]):  # physics failure (time-outs cannot happen inside clip_steps): state reset
                 break
             s = env.sim

@@ -15,59 +15,17 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDict
 
 from hybridmimic_rl.rl.checkpoint import load_checkpoint
+from hybridmimic_rl.rl.policy import DeterministicActor, actor_num_actions, actor_obs_dim, build_actor
 from robots.t1 import constants as C
 
 META_FORMAT = "hybridmimic-deploy-1"
 
 
-def build_actor(ckpt: dict, device: str = "cpu") -> torch.nn.Module:
-    """Rebuild the rsl-rl actor (MLPModel) of a checkpoint from its stored config and weights."""
-    from rsl_rl.utils import resolve_class
-
-    cfg = ckpt["infos"]["agent_cfg"]
-    sd = ckpt["actor_state_dict"]
-    in_dim = int(sd["mlp.0.weight"].shape[1])
-    num_actions = _num_actions(sd)
-    obs = TensorDict({"actor_obs": torch.zeros(1, in_dim)}, batch_size=[1])
-    actor_class, actor_cfg = resolve_class(cfg["actor"])
-    actor = actor_class(obs, {"actor": ["actor_obs"]}, "actor", num_actions, **actor_cfg)
-    actor.load_state_dict(sd, strict=True)
-    return actor.to(device).eval()
-
-
-def _num_actions(sd: dict) -> int:
-    for key in ("distribution.std_param", "distribution.log_std_param"):
-        if key in sd:
-            return int(sd[key].shape[0])
-    last = max(
-        (k for k in sd if k.startswith("mlp.") and k.endswith(".weight")), key=lambda k: int(k.split(".")[1])
-    )
-    return int(sd[last].shape[0])
-
-
-def actor_obs_dim(ckpt: dict) -> int:
-    return int(ckpt["actor_state_dict"]["mlp.0.weight"].shape[1])
-
-
-class _OnnxActor(torch.nn.Module):
-    """normaliser → MLP → deterministic output (the mean of the Gaussian)."""
-
-    def __init__(self, actor: torch.nn.Module) -> None:
-        super().__init__()
-        m = actor.as_onnx(verbose=False)
-        self.obs_normalizer, self.mlp, self.out = m.obs_normalizer, m.mlp, m.deterministic_output
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.out(self.mlp(self.obs_normalizer(obs)))
-
-
 def torch_policy(ckpt: dict):
     """``f(obs (B, d) np/torch) -> actions (B, a) np.float32`` — the reference the ONNX must match."""
-    actor = build_actor(ckpt)
-    mod = _OnnxActor(actor).eval()
+    mod = DeterministicActor(build_actor(ckpt)).eval()
 
     def f(obs) -> np.ndarray:
         with torch.no_grad():
@@ -147,10 +105,10 @@ def deploy_metadata(ckpt: dict) -> dict:
             "fcs_w_contact": float(ctl_cfg.get("fcs_w_contact", 1.0)),
             "fcs_w_swing": float(ctl_cfg.get("fcs_w_swing", 0.0)),
         }
-    if meta["action"]["dim"] != _num_actions(ckpt["actor_state_dict"]):
+    if meta["action"]["dim"] != actor_num_actions(ckpt):
         raise ValueError(
             f"action layout {layout} of variant {variant!r} has {meta['action']['dim']} entries, "
-            f"the checkpoint's actor outputs {_num_actions(ckpt['actor_state_dict'])}"
+            f"the checkpoint's actor outputs {actor_num_actions(ckpt)}"
         )
     return meta
 
@@ -179,7 +137,7 @@ def export_checkpoint(
 def export_onnx(actor: torch.nn.Module, obs_dim: int, path: Path, meta: dict[str, Any]) -> None:
     import onnx
 
-    mod = _OnnxActor(actor).eval().cpu()
+    mod = DeterministicActor(actor).eval().cpu()
     tmp = path.with_name(path.name + ".tmp")
     batch = torch.export.Dim("batch", min=1, max=1 << 16)
     torch.onnx.export(

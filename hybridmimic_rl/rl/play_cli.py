@@ -10,51 +10,13 @@ with the same ones. Headless runs save an ``.rrd`` (default ``<checkpoint dir>/p
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
 
-from hybridmimic_rl.rl.checkpoint import base_task, check_compatible, load_checkpoint
-from hybridmimic_rl.rl.export import _OnnxActor, build_actor
-
-RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt")
-
-
-def restore_fields(cfg: Any, plain: dict, fields: tuple[str, ...]) -> None:
-    """Copy ``fields`` of a checkpoint's JSON env config back into a dataclass config (recursively)."""
-    for name in fields:
-        if name not in plain:
-            continue
-        cur = getattr(cfg, name)
-        if dataclasses.is_dataclass(cur):
-            restore_fields(cur, plain[name], tuple(f.name for f in dataclasses.fields(cur)))
-        else:
-            val = plain[name]
-            setattr(cfg, name, tuple(val) if isinstance(cur, tuple) and isinstance(val, list) else val)
-
-
-def play_env_cfg(ckpt: dict, task: str | None, backend: str | None, device: str, motion: str | None):
-    import tasks
-
-    infos = ckpt["infos"]
-    task = task or base_task(infos["task_id"]) + "-Play"
-    env_cfg, _ = tasks.get_cfgs(task)
-    check_compatible(ckpt, task, env_cfg.variant)
-    plain = infos["env_cfg"]
-    restore_fields(env_cfg, plain, RESTORED_FIELDS)
-    env_cfg.observations.history = int(
-        plain.get("observations", {}).get("history", env_cfg.observations.history)
-    )
-    env_cfg.command.motion = motion or plain.get("command", {}).get("motion", env_cfg.command.motion)
-    env_cfg.num_envs = 1
-    env_cfg.device = device
-    env_cfg.backend = backend or ("warp" if device.startswith("cuda") else "mjc")
-    env_cfg.validate()
-    return task, env_cfg
+from hybridmimic_rl.rl.policy import load_policy
 
 
 def run_play(
@@ -74,11 +36,9 @@ def run_play(
     from hybridmimic_rl.viz.blueprint import play_blueprint
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-    ckpt = load_checkpoint(ckpt_path)
-    task, env_cfg = play_env_cfg(ckpt, task, backend, device, motion)
+    policy, env_cfg = load_policy(ckpt_path, task=task, backend=backend, device=device, motion=motion)
+    task = policy.task
     env = MimicEnv(env_cfg)
-    actor = _OnnxActor(build_actor(ckpt, device=str(env.device))).eval()
-    groups = ckpt["infos"]["agent_cfg"]["obs_groups"]["actor"]
     steps = steps or int(env.max_episode_length)
     if out is None and not serve:
         out = str(Path(ckpt_path).parent / "play.rrd")
@@ -94,9 +54,7 @@ def run_play(
     base_path, ref_path, rewards = [], [], []
     t0 = time.time()
     for k in range(steps):
-        with torch.no_grad():
-            a = actor(torch.cat([obs[g] for g in groups], dim=-1))
-        obs, rew, _dones, _extras = env.step(a)
+        obs, rew, _dones, _extras = env.step(policy(obs))
         rewards.append(float(rew[0]))
         s, ref = env.sim, env.ref
         V.set_step(rec, k + 1, (k + 1) * env.dt)

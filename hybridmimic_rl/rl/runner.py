@@ -2,16 +2,16 @@
 
 The training loop is rsl-rl 5.5.1's own ``OnPolicyRunner.learn``; this runner only hooks into it:
 
-* :class:`RolloutEnv` wraps the env the loop steps: it runs ``env.step`` with IEEE fp32 matmuls
-  (the env's maths stays fp32 under the runner's TF32 switch), sums each rollout's tracking reward
-  and early terminations on the device, and ends the rollout when a stop was requested.
 * :class:`ProgressLogger` is rsl-rl's ``Logger`` (TensorBoard, every ``extras["log"]`` term);
-  after its ``log`` of an iteration it calls :meth:`HybridRunner.end_iteration`, which records
+  after each env step it adds the step's tracking reward and early terminations to the rollout
+  sums (on the device) and ends the rollout when a stop was requested; after its ``log`` of an
+  iteration it calls :meth:`HybridRunner.end_iteration`, which records
   the iteration, prints one progress line (step reward, ``tracking`` = the per-step sum of the
   six tracking terms, ``falls/1k`` = early terminations per 1000 env steps, also ``Train/*`` in
   TensorBoard), saves when due and stops when a stop was requested.
 * ``tf32`` (runner config, default on): the actor / critic matmuls of the rollout and the PPO
-  update use TF32 tensor cores on cuda (:func:`tf32_matmul` around ``learn``).
+  update use TF32 tensor cores on cuda (:func:`tf32_matmul` around ``learn``); ``MimicEnv.step``
+  pins its own matmuls to IEEE fp32.
 * Checkpoints: ``iter`` is the number of *completed* iterations, so a resumed run starts at the
   next index (rsl-rl's own checkpoints would repeat the saved one); files are
   ``model_<iter>.pt``, written atomically (tmp + ``os.replace``), load with
@@ -37,38 +37,13 @@ from pathlib import Path
 
 import torch
 import torch.distributed as dist
-from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
 from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
+from hybridmimic_rl.math.precision import tf32_matmul
 from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
-
-
-def _cuda_fp32_precision(tf32: bool) -> contextlib.AbstractContextManager:
-    """cuBLAS fp32 matmuls as TF32 (``tf32``) or IEEE fp32 inside the block, the previous setting after."""
-    m = torch.backends.cuda.matmul
-    # torch >= 2.9: fp32_precision; allow_tf32 before
-    name, value = ("fp32_precision", "tf32" if tf32 else "ieee") if hasattr(m, "fp32_precision") else (
-        "allow_tf32", tf32
-    )  # fmt: skip
-
-    @contextlib.contextmanager
-    def block():
-        old = getattr(m, name)
-        setattr(m, name, value)
-        try:
-            yield
-        finally:
-            setattr(m, name, old)
-
-    return block()
-
-
-def tf32_matmul(enabled: bool) -> contextlib.AbstractContextManager:
-    """cuBLAS fp32 matmuls as TF32 inside the block (``enabled``), the previous setting after."""
-    return _cuda_fp32_precision(True) if enabled else contextlib.nullcontext()
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
@@ -87,57 +62,33 @@ class StopTraining(Exception):
     """Raised inside rsl-rl's loop to end ``learn`` after a stop request (caught by the runner)."""
 
 
-class RolloutEnv(VecEnv):
-    """The env as the training loop sees it: same observations, rewards and dones; ``step`` runs
-    with IEEE fp32 matmuls when the runner trains in TF32, adds the step's tracking reward and
-    early terminations to the rollout sums, and raises :class:`StopTraining` when the runner's
-    stop was requested (right after the step; data-parallel: at the rollout's last step, when
-    every rank agrees)."""
+class ProgressLogger(Logger):
+    """rsl-rl's ``Logger`` plus the runner's hooks: after each env step it adds the step's reward,
+    tracking reward and early terminations to the rollout sums (on the device) and raises
+    :class:`StopTraining` when a stop was requested (right after the step; data-parallel: at the
+    rollout's last step, when every rank agrees); each ``log`` (its full block printed only with
+    ``print_block``) ends with :meth:`HybridRunner.end_iteration`."""
 
-    def __init__(self, env: VecEnv, runner: HybridRunner, steps_per_rollout: int, ieee_step: bool) -> None:
-        self.env, self.runner = env, runner
-        self.num_envs, self.num_actions = env.num_envs, env.num_actions
-        self.max_episode_length, self.device, self.cfg = env.max_episode_length, env.device, env.cfg
-        self.steps_per_rollout, self.ieee_step = steps_per_rollout, ieee_step
+    def __init__(self, runner: HybridRunner, print_block: bool, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.runner, self.print_block = runner, print_block
         self.reset_sums()
 
     def reset_sums(self) -> None:
         self.steps, self.reward_sum, self.tracking_sum, self.falls = 0, 0.0, 0.0, 0.0
 
-    @property
-    def episode_length_buf(self) -> torch.Tensor:
-        return self.env.episode_length_buf
-
-    @episode_length_buf.setter
-    def episode_length_buf(self, value: torch.Tensor) -> None:
-        self.env.episode_length_buf = value
-
-    def get_observations(self):
-        return self.env.get_observations()
-
-    def step(self, actions: torch.Tensor):
-        with _cuda_fp32_precision(False) if self.ieee_step else contextlib.nullcontext():
-            obs, rewards, dones, extras = self.env.step(actions)
+    def process_env_step(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, *args, **kw) -> None:
+        super().process_env_step(rewards, dones, extras, *args, **kw)
         track, falls = tracking_and_falls(extras, dones)
         self.steps += 1
         self.reward_sum = self.reward_sum + rewards.mean()
         self.tracking_sum, self.falls = self.tracking_sum + track, self.falls + falls
         r = self.runner
         if r.is_distributed:
-            if self.steps % self.steps_per_rollout == 0 and r.stop_agreed():
+            if self.steps % r.cfg["num_steps_per_env"] == 0 and r.stop_agreed():
                 raise StopTraining
         elif r.stop_requested:
             raise StopTraining
-        return obs, rewards, dones, extras
-
-
-class ProgressLogger(Logger):
-    """rsl-rl's ``Logger``; its full per-iteration block is printed only with ``print_block``, and
-    each ``log`` ends with the runner's :meth:`HybridRunner.end_iteration`."""
-
-    def __init__(self, runner: HybridRunner, print_block: bool, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.runner, self.print_block = runner, print_block
 
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
             loss_dict: dict, *args, **kwargs) -> None:  # fmt: skip
@@ -169,8 +120,7 @@ class HybridRunner(OnPolicyRunner):
         self._learning = False
         self.history: list[dict] = []  # per-iteration summary (what the progress line prints)
         self.use_tf32 = bool(train_cfg.get("tf32", False)) and torch.device(device).type == "cuda"
-        rollout_env = RolloutEnv(env, self, int(train_cfg["num_steps_per_env"]), self.use_tf32)
-        super().__init__(rollout_env, train_cfg, log_dir=log_dir, device=device)
+        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         self.logger = ProgressLogger(
             self, print_block, log_dir=log_dir, cfg=self.cfg, env_cfg=env.cfg, num_envs=env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
@@ -235,7 +185,7 @@ class HybridRunner(OnPolicyRunner):
         completed iterations, after the last one, and on a stop."""
         start = self.current_learning_iteration
         self._session_time = 0.0  # wall time of this call's iterations (ETA; tot_time spans resumes)
-        self.env.reset_sums()
+        self.logger.reset_sums()
         status = "done"
         self._learning = True
         try:
@@ -258,7 +208,7 @@ class HybridRunner(OnPolicyRunner):
         """After iteration ``it`` (rsl-rl's index; called from :meth:`ProgressLogger.log`): count it
         as completed, log and print the progress line, save when due, stop when requested."""
         self.current_learning_iteration = it + 1
-        e = self.env
+        e = self.logger
         n = max(e.steps, 1)
         falls_per_1k = float(e.falls) / max(e.steps * e.num_envs, 1) * 1000.0
         self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
@@ -314,8 +264,7 @@ class HybridRunner(OnPolicyRunner):
     def checkpoint_dict(self) -> dict:
         d = self.alg.save()
         d["iter"] = int(self.current_learning_iteration)
-        inner = self.env.env
-        layout = inner.layout() if hasattr(inner, "layout") else None
+        layout = self.env.layout() if hasattr(self.env, "layout") else None
         d["infos"] = make_infos(
             self.task_id,
             self.variant,

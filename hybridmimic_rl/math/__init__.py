@@ -1,0 +1,1 @@
+"""Maths shared by every layer: quaternions (torch and numpy twins), matmul precision."""

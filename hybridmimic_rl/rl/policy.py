@@ -1,0 +1,151 @@
+"""Checkpoint -> policy: the one path that play, sim2sim, export and the evaluations use.
+
+:func:`load_policy` reads a training checkpoint (``weights_only=True``, validated by
+:mod:`hybridmimic_rl.rl.checkpoint`), rebuilds its rsl-rl actor with the stored network config
+and weights, and returns it as a :class:`Policy` (observation normaliser -> MLP -> the Gaussian's
+mean: the deterministic action, the same module the ONNX export writes) together with the env
+config to run it in: the task's ``-Play`` twin (or ``task``) with the fields that shape the
+policy's inputs and outputs taken from the checkpoint (:data:`RESTORED_FIELDS`,
+``observations.history``, ``command.motion``), so a run trained with overrides plays with them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+
+from hybridmimic_rl.rl.checkpoint import base_task, check_compatible, load_checkpoint
+
+RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt")
+
+
+def restore_fields(cfg: Any, plain: dict, fields: tuple[str, ...]) -> None:
+    """Copy ``fields`` of a checkpoint's JSON env config back into a dataclass config (recursively)."""
+    for name in fields:
+        if name not in plain:
+            continue
+        cur = getattr(cfg, name)
+        if dataclasses.is_dataclass(cur):
+            restore_fields(cur, plain[name], tuple(f.name for f in dataclasses.fields(cur)))
+        else:
+            val = plain[name]
+            setattr(cfg, name, tuple(val) if isinstance(cur, tuple) and isinstance(val, list) else val)
+
+
+def policy_env_cfg(
+    ckpt: dict,
+    task: str | None = None,
+    backend: str | None = None,
+    device: str = "cpu",
+    motion: str | None = None,
+    num_envs: int = 1,
+):
+    """``(task id, env config)`` to run a checkpoint's policy in: ``<checkpoint task>-Play`` unless
+    ``task`` (same variant and motion family required); backend warp on cuda, mjc otherwise."""
+    import tasks
+
+    infos = ckpt["infos"]
+    task = task or base_task(infos["task_id"]) + "-Play"
+    env_cfg, _ = tasks.get_cfgs(task)
+    check_compatible(ckpt, task, env_cfg.variant)
+    plain = infos["env_cfg"]
+    restore_fields(env_cfg, plain, RESTORED_FIELDS)
+    env_cfg.observations.history = int(
+        plain.get("observations", {}).get("history", env_cfg.observations.history)
+    )
+    env_cfg.command.motion = motion or plain.get("command", {}).get("motion", env_cfg.command.motion)
+    env_cfg.num_envs = num_envs
+    env_cfg.device = device
+    env_cfg.backend = backend or ("warp" if str(device).startswith("cuda") else "mjc")
+    env_cfg.validate()
+    return task, env_cfg
+
+
+def build_actor(ckpt: dict, device: str = "cpu") -> torch.nn.Module:
+    """The rsl-rl actor (``MLPModel``) of a checkpoint, rebuilt from its stored config and weights."""
+    from rsl_rl.utils import resolve_class
+
+    cfg = ckpt["infos"]["agent_cfg"]
+    sd = ckpt["actor_state_dict"]
+    obs = TensorDict({"actor_obs": torch.zeros(1, actor_obs_dim(ckpt))}, batch_size=[1])
+    actor_class, actor_cfg = resolve_class(cfg["actor"])
+    actor = actor_class(obs, {"actor": ["actor_obs"]}, "actor", actor_num_actions(ckpt), **actor_cfg)
+    actor.load_state_dict(sd, strict=True)
+    return actor.to(device).eval()
+
+
+def actor_num_actions(ckpt: dict) -> int:
+    """Size of the actor's output (the action)."""
+    sd = ckpt["actor_state_dict"]
+    for key in ("distribution.std_param", "distribution.log_std_param"):
+        if key in sd:
+            return int(sd[key].shape[0])
+    last = max(
+        (k for k in sd if k.startswith("mlp.") and k.endswith(".weight")), key=lambda k: int(k.split(".")[1])
+    )
+    return int(sd[last].shape[0])
+
+
+def actor_obs_dim(ckpt: dict) -> int:
+    """Size of the actor's input (the actor observation groups concatenated)."""
+    return int(ckpt["actor_state_dict"]["mlp.0.weight"].shape[1])
+
+
+class DeterministicActor(torch.nn.Module):
+    """normaliser -> MLP -> deterministic output (the mean of the Gaussian); what ONNX exports."""
+
+    def __init__(self, actor: torch.nn.Module) -> None:
+        super().__init__()
+        m = actor.as_onnx(verbose=False)
+        self.obs_normalizer, self.mlp, self.out = m.obs_normalizer, m.mlp, m.deterministic_output
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.out(self.mlp(self.obs_normalizer(obs)))
+
+
+@dataclasses.dataclass
+class Policy:
+    """A checkpoint's deterministic policy: ``policy(obs TensorDict) -> actions (N, num_actions)``
+    (the actor's observation groups concatenated in ``obs_groups["actor"]`` order)."""
+
+    actor: DeterministicActor
+    obs_groups: tuple[str, ...]
+    checkpoint: dict
+    task: str  # the task id of the env config load_policy returned with it
+    path: Path | None = None
+
+    def __call__(self, obs: TensorDict) -> torch.Tensor:
+        with torch.no_grad():
+            return self.actor(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
+
+    @property
+    def obs_dim(self) -> int:
+        return actor_obs_dim(self.checkpoint)
+
+    @property
+    def num_actions(self) -> int:
+        return actor_num_actions(self.checkpoint)
+
+
+def load_policy(
+    ckpt: str | Path | dict,
+    *,
+    task: str | None = None,
+    backend: str | None = None,
+    device: str = "cpu",
+    motion: str | None = None,
+    num_envs: int = 1,
+) -> tuple[Policy, Any]:
+    """``(policy, env_cfg)`` of a checkpoint file (or an already loaded checkpoint dict): the
+    policy on ``device`` and the config of the env to run it in (see :func:`policy_env_cfg`).
+    Raises :class:`~hybridmimic_rl.rl.checkpoint.CheckpointError` naming the file."""
+    path = None if isinstance(ckpt, dict) else Path(ckpt)
+    ck = ckpt if isinstance(ckpt, dict) else load_checkpoint(path)
+    task, env_cfg = policy_env_cfg(ck, task, backend, device, motion, num_envs)
+    groups = tuple(ck["infos"]["agent_cfg"]["obs_groups"]["actor"])
+    actor = DeterministicActor(build_actor(ck, device=str(device))).eval()
+    return Policy(actor, groups, ck, task, path), env_cfg
