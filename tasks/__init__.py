@@ -7,7 +7,8 @@ twins disable every randomisation and early termination and start at phase 0.
 
 * :func:`list_tasks` - all 64 ids.
 * :func:`get_cfgs` - ``(MimicEnvCfg, RunnerCfg)``; the agent config is the rsl-rl 5.5.1 runner
-  config (Table IV) as a dataclass (``hybridmimic_rl.rl.config.runner_dict`` gives the dict).
+  config (Table IV) as a dataclass (``tasks.agents``; ``hybridmimic_rl.rl.config.runner_dict``
+  gives the dict).
 * :func:`make` - ``MimicEnv`` with overrides: ``motion=PATH`` (any clip file), top-level fields
   (``num_envs=1``, ``backend="mjc"``) or dotted paths (``**{"rewards.grf.weight": 0.2}``).
 """

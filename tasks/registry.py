@@ -77,7 +77,7 @@ def env_cfg_for(motion: str, variant: str, play: bool) -> MimicEnvCfg:
 
 def agent_cfg_for(task_id: str):
     """Table IV PPO / runner config (rsl-rl 5.5.1 ``train_cfg`` shape, as a dataclass)."""
-    from hybridmimic_rl.rl.config import RunnerCfg
+    from .agents import RunnerCfg
 
     core = task_id[: -len(PLAY)] if task_id.endswith(PLAY) else task_id
     return RunnerCfg(experiment_name=core)

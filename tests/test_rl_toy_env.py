@@ -12,8 +12,8 @@ import sys
 import torch
 from tensordict import TensorDict
 
-from hybridmimic_rl.rl.config import ActorCfg, CriticCfg, RunnerCfg
 from hybridmimic_rl.rl.overrides import to_plain
+from tasks.agents import ActorCfg, CriticCfg, RunnerCfg
 
 
 class PointEnv:

@@ -14,7 +14,7 @@ MuJoCo's ``mj_step = mj_step1 + mj_step2`` with the hook between the two halves.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
@@ -184,3 +184,12 @@ class SimBackend(Protocol):
     def set_body_mass(self, env_ids, mass) -> None: ...
     def set_body_com(self, env_ids, ipos) -> None: ...
     def set_foot_friction(self, env_ids, mu) -> None: ...
+
+
+def options_from_dict(cls: type, cfg: dict):
+    """``cls(**cfg)`` for a backend's options dataclass; unknown keys are an error naming them."""
+    names = {f.name for f in fields(cls)}
+    bad = sorted(set(cfg) - names)
+    if bad:
+        raise TypeError(f"sim: unknown option(s) {bad} for {cls.__name__}; known: {sorted(names)}")
+    return cls(**cfg)

@@ -12,7 +12,7 @@ world.  Controller inputs are computed with MuJoCo's own functions (``mj_jacSite
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -29,6 +29,7 @@ from hybridmimic_rl.sim.base import (
     check_nworld,
     composite_inertia,
     load_mj_model,
+    options_from_dict,
 )
 from robots.t1.constants import T1_XML
 
@@ -43,14 +44,6 @@ _BAD_STATE_WARNINGS = (
 @dataclass
 class MjcCfg:
     """Options of the MuJoCo-C backend (none needed today; unknown keys are rejected)."""
-
-
-def _make_cfg(cls, cfg: dict):
-    names = {f.name for f in fields(cls)}
-    bad = sorted(set(cfg) - names)
-    if bad:
-        raise TypeError(f"sim: unknown option(s) {bad} for {cls.__name__}; known: {sorted(names)}")
-    return cls(**cfg)
 
 
 def _torch_device(device: str | torch.device) -> torch.device:
@@ -86,7 +79,7 @@ class MjcBackend:
     name = "mjc"
 
     def __init__(self, nworld: int, device: str = "cpu", model_path: str | Path = T1_XML, **cfg):
-        self.cfg = _make_cfg(MjcCfg, cfg)
+        self.cfg = options_from_dict(MjcCfg, cfg)
         self.nworld = check_nworld(nworld)
         self.device = _torch_device(device)
         self.model_path = Path(model_path)

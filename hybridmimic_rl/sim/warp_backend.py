@@ -36,8 +36,9 @@ from hybridmimic_rl.sim.base import (
     check_masked_state,
     check_nworld,
     load_mj_model,
+    options_from_dict,
 )
-from hybridmimic_rl.sim.mjc import _make_cfg, subtree_mass
+from hybridmimic_rl.sim.mjc import subtree_mass
 from robots.t1.constants import T1_XML
 
 _BATCHED = ("body_mass", "body_subtreemass", "body_ipos", "geom_friction")
@@ -67,7 +68,7 @@ class WarpBackend:
     name = "warp"
 
     def __init__(self, nworld: int, device: str = "cpu", model_path: str | Path = T1_XML, **cfg):
-        self.cfg: WarpCfg = _make_cfg(WarpCfg, cfg)
+        self.cfg: WarpCfg = options_from_dict(WarpCfg, cfg)
         self.nworld = check_nworld(nworld)
         if self.cfg.nconmax <= 0 or self.cfg.njmax <= 0:
             raise ValueError(f"sim(warp): nconmax/njmax must be positive, got {self.cfg}")
