@@ -7,6 +7,7 @@ import difflib
 from typing import Any
 
 from hybridmimic_rl.envs.config import MimicEnvCfg
+from hybridmimic_rl.envs.variants import VARIANTS as ALL_VARIANTS
 
 MOTIONS: dict[str, str] = {
     "Walk": "walk",
@@ -18,12 +19,7 @@ MOTIONS: dict[str, str] = {
     "Jump": "jump",
     "ArmWave": "arm_wave",  # not from the paper: the CPU training profile's clip
 }
-VARIANTS: dict[str, str] = {
-    "BeyondMimic": "beyondmimic",
-    "Hybrid": "hybrid",
-    "Hybrid-FCS": "hybrid_fcs",
-    "Hybrid-FCS-RTC": "hybrid_fcs_rtc",
-}
+VARIANTS: dict[str, str] = {v.task_suffix: v.name for v in ALL_VARIANTS.values()}  # task suffix -> name
 PLAY = "-Play"
 
 

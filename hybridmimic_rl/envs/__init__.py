@@ -1,6 +1,7 @@
 """hybridmimic_rl.envs: the motion-mimicking environment (rsl-rl VecEnv) and its terms."""
 
-from .config import HYBRID_VARIANTS, VARIANTS, MimicEnvCfg
+from .config import MimicEnvCfg
 from .mimic_env import MimicEnv
+from .variants import VARIANTS, Variant, get_variant
 
-__all__ = ["HYBRID_VARIANTS", "VARIANTS", "MimicEnv", "MimicEnvCfg"]
+__all__ = ["VARIANTS", "MimicEnv", "MimicEnvCfg", "Variant", "get_variant"]

@@ -31,21 +31,20 @@ from robots.t1 import constants as C
 
 from .config import MimicEnvCfg
 from .math_utils import quat_apply, yaw_quat
+from .variants import Variant, get_variant
 
 n = C.NUM_JOINTS
 
 
-def action_terms(variant: str) -> tuple[tuple[str, int], ...]:
-    if variant == "beyondmimic":
+def action_terms(variant: str | Variant) -> tuple[tuple[str, int], ...]:
+    """``(name, size)`` of the action's parts, in order, for a variant (or its name)."""
+    v = get_variant(variant)
+    if not v.hybrid:
         return (("q_cmd", n),)
-    if variant == "hybrid":
-        return (("q_cmd", n), ("u_ref", n), ("w", 2), ("xdot_cmd", 6))
-    if variant in ("hybrid_fcs", "hybrid_fcs_rtc"):
-        return (("q_cmd", n), ("u_ref", n), ("xdot_cmd", 6))
-    raise ValueError(f"unknown variant {variant!r}")
+    return (("q_cmd", n), ("u_ref", n)) + ((("w", 2),) if v.learned_contact else ()) + (("xdot_cmd", 6),)
 
 
-def action_slices(variant: str) -> dict[str, slice]:
+def action_slices(variant: str | Variant) -> dict[str, slice]:
     out, i = {}, 0
     for name, d in action_terms(variant):
         out[name] = slice(i, i + d)
@@ -53,7 +52,7 @@ def action_slices(variant: str) -> dict[str, slice]:
     return out
 
 
-def action_dim(variant: str) -> int:
+def action_dim(variant: str | Variant) -> int:
     return sum(d for _, d in action_terms(variant))
 
 
@@ -103,16 +102,17 @@ def heading_to_world(xdot_heading: torch.Tensor, base_quat: torch.Tensor) -> tor
 
 def process_actions(
     a: torch.Tensor,
-    variant: str,
+    variant: str | Variant,
     s: ActionScales,
     base_quat: torch.Tensor,
     ref_contact: torch.Tensor | None,
     fcs_values: tuple[float, float],
 ) -> dict[str, torch.Tensor]:
     """Raw action -> ``q_cmd``, and for hybrid variants ``u_ref``, ``w``, ``xdot_cmd`` (world)."""
+    variant = get_variant(variant)
     sl = action_slices(variant)
     out = {"q_cmd": s.q_offset + s.q_scale * a[:, sl["q_cmd"]]}
-    if variant == "beyondmimic":
+    if not variant.hybrid:
         return out
     out["u_ref"] = s.u_scale * a[:, sl["u_ref"]]
     if "w" in sl:

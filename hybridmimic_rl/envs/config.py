@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 
 from robots.t1 import constants as C
 
-VARIANTS: tuple[str, ...] = ("beyondmimic", "hybrid", "hybrid_fcs", "hybrid_fcs_rtc")
-HYBRID_VARIANTS: tuple[str, ...] = VARIANTS[1:]
+from .variants import VARIANTS, Variant, get_variant
 
 # Tracked bodies of the BeyondMimic tracking rewards: trunk, waist, hips, shanks, feet,
 # shoulders, elbows, hands (T1 names of BeyondMimic's G1 body list).
@@ -227,7 +226,7 @@ class MimicEnvCfg:
 
     def validate(self) -> None:
         if self.variant not in VARIANTS:
-            raise ValueError(f"MimicEnvCfg.variant must be one of {VARIANTS}, got {self.variant!r}")
+            raise ValueError(f"MimicEnvCfg.variant must be one of {list(VARIANTS)}, got {self.variant!r}")
         if self.backend not in ("mjc", "warp"):
             raise ValueError(f"MimicEnvCfg.backend must be 'mjc' or 'warp', got {self.backend!r}")
         if not isinstance(self.num_envs, int) or self.num_envs <= 0:
@@ -274,9 +273,14 @@ class MimicEnvCfg:
         return auto if self.cuda_graph is None else bool(self.cuda_graph)
 
     @property
+    def variant_spec(self) -> Variant:
+        """The :class:`~hybridmimic_rl.envs.variants.Variant` named by ``variant``."""
+        return get_variant(self.variant)
+
+    @property
     def is_hybrid(self) -> bool:
-        return self.variant in HYBRID_VARIANTS
+        return self.variant_spec.hybrid
 
     @property
     def uses_fcs(self) -> bool:
-        return self.variant in ("hybrid_fcs", "hybrid_fcs_rtc")
+        return self.variant_spec.fixed_contact_schedule

@@ -57,7 +57,8 @@ class MimicEnv(VecEnv):
     def __init__(self, cfg: MimicEnvCfg, clip=None) -> None:
         cfg.validate()
         self.cfg = cfg
-        self.variant = cfg.variant
+        self.variant = cfg.variant  # the name (configs and checkpoints store it)
+        self.variant_spec = cfg.variant_spec
         self.num_envs = cfg.num_envs
         self.num_actions = action_dim(cfg.variant)
         self.dt = cfg.policy_dt
@@ -83,7 +84,7 @@ class MimicEnv(VecEnv):
         self.default_joint_pos = torch.tensor(C.DEFAULT_JOINT_POS, **f32)
         self.joint_range = torch.tensor(self.sim.mj_model.jnt_range[1:], **f32)
         self.scales = ActionScales.from_cfg(cfg, dev)
-        bm = cfg.variant == "beyondmimic"
+        bm = not self.variant_spec.hybrid
         K_P = torch.tensor(C.KP_BEYONDMIMIC if bm else C.KP_HYBRID, **f32)
         K_D = torch.tensor(C.KD_BEYONDMIMIC if bm else C.KD_HYBRID, **f32)
         cc = cfg.controller
@@ -96,7 +97,7 @@ class MimicEnv(VecEnv):
                 K_tau=cc.K_tau,
                 K_lin=cc.K_lin,
                 K_ang=cc.K_ang,
-                use_rtc=cfg.variant != "hybrid_fcs_rtc",
+                use_rtc=self.variant_spec.reference_torque_cost,
             )
         )
         self.ctrl_noise = E.ControllerNoise.identity(N, dev)
@@ -179,7 +180,7 @@ class MimicEnv(VecEnv):
         c = self.controller
         cmd = process_actions(
             a,
-            self.variant,
+            self.variant_spec,
             self.scales,
             self.sim.qpos[:, 3:7],
             self.ref_contact,

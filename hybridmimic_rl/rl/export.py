@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from hybridmimic_rl.envs.variants import get_variant
 from hybridmimic_rl.rl.checkpoint import load_checkpoint
 from hybridmimic_rl.rl.policy import DeterministicActor, actor_num_actions, actor_obs_dim, build_actor
 from robots.t1 import constants as C
@@ -39,7 +40,8 @@ def deploy_metadata(ckpt: dict) -> dict:
     infos = ckpt["infos"]
     env_cfg = infos["env_cfg"]
     variant = infos["variant"]
-    hybrid = variant != "beyondmimic"
+    spec = get_variant(variant)
+    hybrid = spec.hybrid
     obs_cfg = env_cfg.get("observations", {})
     act_cfg = env_cfg.get("actions", {})
     ctl_cfg = env_cfg.get("controller", {})
@@ -100,8 +102,8 @@ def deploy_metadata(ckpt: dict) -> dict:
             "K_lin": float(ctl_cfg.get("K_lin", 1e-3)),
             "K_ang": float(ctl_cfg.get("K_ang", 0.02)),
             "tau_limit": C.TORQUE_LIMIT.tolist(),
-            "use_rtc": variant != "hybrid_fcs_rtc",
-            "fcs": variant in ("hybrid_fcs", "hybrid_fcs_rtc"),
+            "use_rtc": spec.reference_torque_cost,
+            "fcs": spec.fixed_contact_schedule,
             "fcs_w_contact": float(ctl_cfg.get("fcs_w_contact", 1.0)),
             "fcs_w_swing": float(ctl_cfg.get("fcs_w_swing", 0.0)),
         }
