@@ -53,8 +53,8 @@ def part1(a) -> float:
             row = []
             for name, (x, y) in {"AB": (A, B), "AC": (A, C)}.items():
                 dq = (x.sim.qpos - y.sim.qpos).abs().max().item()
-                dF = (x.controller.F_star - y.controller.F_star).abs().max().item()
-                du = (x.controller.u_ff - y.controller.u_ff).abs().max().item()
+                dF = (x.F_star - y.F_star).abs().max().item()
+                du = (x.u_ff - y.u_ff).abs().max().item()
                 worst[name] = max(worst[name], dq)
                 row.append(f"{name}: qpos {dq:.2e} F* {dF:.2e} u_FF {du:.2e}")
             finite = all(torch.isfinite(e.sim.qpos).all().item() for e in envs.values())

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from hybridmimic_rl.control import CentroidalParams, centroidal_torch
+from hybridmimic_rl.control import CentroidalParams, ControllerCommand, ControllerState, centroidal_torch
 from hybridmimic_rl.control.centroidal_warp import CentroidalWarp
 from robots.t1.constants import DEFAULT_QPOS, KD_HYBRID, KP_HYBRID, NUM_DOF, NUM_JOINTS
 
@@ -79,19 +79,11 @@ class Inputs:
         self.xdot[:, :3].copy_(s.com_vel)
         self.xdot[:, 3:].copy_(s.base_ang_vel_w)
 
-    def kwargs(self) -> dict:
+    def typed(self) -> tuple[ControllerState, ControllerCommand]:
         s, p = self.sim, self.pol
-        return dict(
-            J=s.foot_jac,
-            H=s.qfrc_bias,
-            r=self.r,
-            m=s.total_mass,
-            I_c=s.inertia_com,
-            xdot=self.xdot,
-            xdot_cmd=p["xdot_cmd"],
-            u_ref=p["u_ref"],
-            w=p["w"],
-        )
+        state = ControllerState(J=s.foot_jac, H=s.qfrc_bias, r=self.r, m=s.total_mass, I_c=s.inertia_com,
+                                xdot=self.xdot)  # fmt: skip
+        return state, ControllerCommand(u_ref=p["u_ref"], w=p["w"], xdot_cmd=p["xdot_cmd"], q_cmd=p["q_cmd"])
 
 
 def bench_size(N: int, args) -> dict:
@@ -105,33 +97,31 @@ def bench_size(N: int, args) -> dict:
     sim.reset(ids, q0, torch.zeros(N, NUM_DOF))
     pol = policy_inputs(N, str(sim.device))
     inp = Inputs(sim, pol)
-    kw = inp.kwargs()
+    state, cmd = inp.typed()
     row: dict = {"nworld": N}
 
-    row["torch_eager_ms"] = timeit(
-        lambda: centroidal_torch(params=params, **kw), args.iters, args.warmup, dev
-    )
+    row["torch_eager_ms"] = timeit(lambda: centroidal_torch(state, cmd, params), args.iters, args.warmup, dev)
     if args.compile:
         try:
             comp = torch.compile(centroidal_torch, dynamic=False)
-            comp(params=params, **kw)
-            row["torch_compile_ms"] = timeit(lambda: comp(params=params, **kw), args.iters, args.warmup, dev)
+            comp(state, cmd, params)
+            row["torch_compile_ms"] = timeit(lambda: comp(state, cmd, params), args.iters, args.warmup, dev)
         except Exception as err:  # report, do not hide: the table shows the failure
             row["torch_compile_error"] = f"{type(err).__name__}: {str(err).splitlines()[0][:120]}"
 
-    pd_kw = dict(q_cmd=pol["q_cmd"], qpos=sim.qpos, qvel=sim.qvel, ctrl=sim.ctrl)
+    pd_kw = dict(qpos=sim.qpos, qvel=sim.qvel, ctrl=sim.ctrl)
     for layout in args.layouts:  # the first layout / block size is used below and reported as warp_kernel_ms
         for bd in args.block_dims:
             ctl_bd = CentroidalWarp(N, params, dev, K_P=KP_HYBRID, K_D=KD_HYBRID, block_dim=bd, layout=layout)
-            ctl_bd.launch(**kw, **pd_kw)
+            ctl_bd.launch(state, cmd, **pd_kw)
             wp.synchronize()
             if dev.startswith("cuda"):
                 with wp.ScopedCapture(device=dev) as cap:
                     for _ in range(NSUB):
-                        ctl_bd.launch(**kw, **pd_kw)
+                        ctl_bd.launch(state, cmd, **pd_kw)
                 t = timeit(lambda: wp.capture_launch(cap.graph), args.iters, args.warmup, dev, NSUB)  # noqa: B023
             else:
-                t = timeit(lambda: ctl_bd.launch(**kw, **pd_kw), args.iters, args.warmup, dev)  # noqa: B023
+                t = timeit(lambda: ctl_bd.launch(state, cmd, **pd_kw), args.iters, args.warmup, dev)  # noqa: B023
             row[f"warp_{layout}_bd{bd}_ms"] = t
     first = f"warp_{args.layouts[0]}_bd{args.block_dims[0]}_ms"
     row["warp_kernel_ms"] = row[first]
@@ -150,7 +140,7 @@ def bench_size(N: int, args) -> dict:
 
     def hybrid_hook(s):
         inp.refresh()
-        ctl.launch(**kw, **pd_kw)
+        ctl.launch(state, cmd, **pd_kw)
 
     for name, hook in (("physics_pd_substep_ms", pd_hook), ("physics_hybrid_substep_ms", hybrid_hook)):
         sim.reset(ids, q0, torch.zeros(N, NUM_DOF))

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 import torch
-from test_control_torch import kkt_reference, mjc_case, random_cases, to_torch
+from support import kkt_reference, mjc_case, np_controller, random_cases, to_torch, torch_controller
 
-from hybridmimic_rl.control import CentroidalParams, centroidal_np, centroidal_torch, controller_inputs_mjc
+from hybridmimic_rl.control import CentroidalParams, controller_inputs_mjc
 from robots.t1.constants import NUM_JOINTS, T1_XML
 
 P = CentroidalParams()
@@ -23,9 +23,9 @@ def cases():
 @pytest.mark.parametrize("params", [P, CentroidalParams(use_rtc=False)])
 def test_numpy_matches_kkt_and_torch(cases, params):
     ref = kkt_reference(cases, params)
-    tor = centroidal_torch(params=params, **to_torch(cases, torch.float64))
+    tor = torch_controller(to_torch(cases, torch.float64), params)
     for e in range(len(cases["m"])):
-        out = centroidal_np(params=params, **{k: cases[k][e] for k in KEYS})
+        out = np_controller({k: cases[k][e] for k in KEYS}, params)
         F = out.F_star.reshape(12)
         assert np.linalg.norm(F - ref[e]) / np.linalg.norm(ref[e]) < 1e-9
         np.testing.assert_allclose(out.u_ff, tor.u_ff[e].numpy(), rtol=1e-9, atol=1e-9)
@@ -36,7 +36,7 @@ def test_numpy_matches_kkt_and_torch(cases, params):
 def test_numpy_one_foot_off(cases):
     one = {k: cases[k][0].copy() for k in KEYS}
     one["w"] = np.array([-np.inf, 2.0])
-    out = centroidal_np(params=P, **one)
+    out = np_controller(one, P)
     assert np.linalg.norm(out.F_star[0]) < 5e-3 * np.linalg.norm(out.F_star[1])
 
 
@@ -53,10 +53,10 @@ def test_controller_inputs_from_mujoco():
     got = controller_inputs_mjc(model, data)
     ref = mjc_case(model, data)
     for k in ("J", "H", "r", "m", "I_c"):
-        np.testing.assert_allclose(got[k], ref[k], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(getattr(got, k), ref[k], rtol=1e-12, atol=1e-12)
     mujoco.mj_subtreeVel(model, data)
-    np.testing.assert_allclose(got["xdot"][:3], data.subtree_linvel[1], atol=1e-12)
-    np.testing.assert_allclose(got["xdot"][3:], data.xmat[1].reshape(3, 3) @ data.qvel[3:6], atol=1e-12)
+    np.testing.assert_allclose(got.xdot[:3], data.subtree_linvel[1], atol=1e-12)
+    np.testing.assert_allclose(got.xdot[3:], data.xmat[1].reshape(3, 3) @ data.qvel[3:6], atol=1e-12)
     # I_c against MuJoCo's own angular momentum of a rigid rotation: L = I_c omega (world frame)
     R = data.xmat[1].reshape(3, 3)
     for axis in np.eye(3):
@@ -64,13 +64,13 @@ def test_controller_inputs_from_mujoco():
         data.qvel[3:6] = R.T @ axis  # free-joint angular velocity is in the base frame
         mujoco.mj_forward(model, data)
         mujoco.mj_subtreeVel(model, data)
-        np.testing.assert_allclose(got["I_c"] @ axis, data.subtree_angmom[1], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(got.I_c @ axis, data.subtree_angmom[1], rtol=1e-10, atol=1e-12)
 
 
 def test_numpy_errors(cases):
     one = {k: cases[k][0].copy() for k in KEYS}
     with pytest.raises(ValueError, match=r"centroidal_np: J has shape \(2, 6, 28\), expected \(2, 6, 29\)"):
-        centroidal_np(params=P, **dict(one, J=one["J"][..., 1:]))
+        np_controller(dict(one, J=one["J"][..., 1:]), P)
     one["xdot"][2] = np.nan
     with pytest.raises(ValueError, match="xdot contains NaN"):
-        centroidal_np(params=P, **one)
+        np_controller(one, P)

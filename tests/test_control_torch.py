@@ -1,7 +1,8 @@
 """Tests of the batched torch centroidal controller against independent references.
 
-References: a float64 dense KKT solve of [[Q, A^T], [A, 0]] (A from eq. 4 with I_c^-1) built
-here with numpy, and MuJoCo C quantities (mj_jacSite, qfrc_bias, body inertias) of the T1.
+References (in ``support.py``): a float64 dense KKT solve of [[Q, A^T], [A, 0]] (A from eq. 4
+with I_c^-1) built with numpy, and MuJoCo C quantities (mj_jacSite, qfrc_bias, body inertias) of
+the T1.
 """
 
 from __future__ import annotations
@@ -10,97 +11,26 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from support import (
+    P,
+    kkt_reference,
+    mjc_case,
+    random_cases,
+    rel_err,
+    run,
+    srb_A_np,
+    to_torch,
+    torch_controller,
+)
 
 from hybridmimic_rl.control import (
     CentroidalParams,
     FCSContactMap,
-    centroidal_torch,
     check_inputs,
     contact_state_from_labels,
     pd_torque,
 )
-from robots.t1.constants import FOOT_SITES, NUM_JOINTS, T1_XML
-
-P = CentroidalParams()
-
-
-def skew_np(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
-def mjc_case(model, data):
-    """Controller inputs of one MuJoCo state, computed directly from MuJoCo C."""
-    mujoco.mj_forward(model, data)
-    J = np.zeros((2, 6, model.nv))
-    for i, s in enumerate(FOOT_SITES):
-        mujoco.mj_jacSite(model, data, J[i, :3], J[i, 3:], model.site(s).id)
-    m = float(model.body_mass[1:].sum())
-    com = (model.body_mass[1:, None] * data.xipos[1:]).sum(0) / m
-    I_c = np.zeros((3, 3))
-    for b in range(1, model.nbody):
-        R = data.ximat[b].reshape(3, 3)
-        d = data.xipos[b] - com
-        I_c += R @ np.diag(model.body_inertia[b]) @ R.T + model.body_mass[b] * (
-            d @ d * np.eye(3) - np.outer(d, d)
-        )
-    r = np.stack([data.site_xpos[model.site(s).id] - com for s in FOOT_SITES])
-    return dict(J=J, H=data.qfrc_bias.copy(), r=r, m=m, I_c=I_c)
-
-
-def random_cases(N, seed=0, w_range=(-3.0, 3.0)):
-    """N random T1 states near the home pose with random commands (float64 numpy dict)."""
-    model = mujoco.MjModel.from_xml_path(str(T1_XML))
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(seed)
-    rows = []
-    for _ in range(N):
-        mujoco.mj_resetDataKeyframe(model, data, 0)
-        data.qpos[7:] += rng.uniform(-0.2, 0.2, NUM_JOINTS)
-        data.qvel[:] = rng.normal(0, 0.3, model.nv)
-        rows.append(mjc_case(model, data))
-    out = {k: np.array([row[k] for row in rows]) for k in rows[0]}
-    out["xdot"] = rng.normal(0, 0.3, (N, 6))
-    out["xdot_cmd"] = rng.normal(0, 0.3, (N, 6))
-    out["u_ref"] = rng.normal(0, 5.0, (N, NUM_JOINTS))
-    out["w"] = rng.uniform(*w_range, (N, 2))
-    return out
-
-
-def srb_A_np(m, I_c, r):
-    I_inv = np.linalg.inv(I_c)
-    return np.hstack(
-        [np.block([[np.eye(3) / m, np.zeros((3, 3))], [I_inv @ skew_np(ri), I_inv]]) for ri in r]
-    )
-
-
-def kkt_reference(case, params=P):
-    """F* (N, 12) from a float64 dense KKT solve, one env at a time."""
-    W = params.torque_weight()
-    Kc = np.tile(params.contact_weight(), 2)
-    F = []
-    for e in range(case["m"].shape[0]):
-        Ja = case["J"][e].reshape(12, -1)[:, 6:].T
-        w = np.clip(case["w"][e], params.w_min, params.w_max)
-        Q = 2 * (Ja.T @ np.diag(W) @ Ja + np.diag(np.repeat(np.exp(-w), 6) * Kc))
-        c = 2 * Ja.T @ (W * case["u_ref"][e])
-        b = params.K_vel() * (case["xdot_cmd"][e] - case["xdot"][e]) - params.g_hat()
-        A = srb_A_np(case["m"][e], case["I_c"][e], case["r"][e])
-        K = np.block([[Q, A.T], [A, np.zeros((6, 6))]])
-        F.append(np.linalg.solve(K, np.concatenate([-c, b]))[:12])
-    return np.array(F)
-
-
-def to_torch(case, dtype):
-    return {k: torch.as_tensor(v, dtype=dtype) for k, v in case.items()}
-
-
-def run(case, dtype=torch.float64, params=P, **kw):
-    return centroidal_torch(params=params, **to_torch(case, dtype), **kw)
-
-
-def rel_err(F, ref):
-    F = np.asarray(F, dtype=np.float64).reshape(ref.shape)
-    return np.linalg.norm(F - ref, axis=-1) / np.linalg.norm(ref, axis=-1)
+from robots.t1.constants import NUM_JOINTS, T1_XML
 
 
 @pytest.fixture(scope="module")
@@ -240,11 +170,8 @@ def test_model_randomisation_hooks(cases):
     ref = run(manual)
     np.testing.assert_allclose(out.F_star.numpy(), ref.F_star.numpy(), rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(out.u_ff_raw.numpy(), ref.u_ff_raw.numpy(), rtol=1e-10, atol=1e-10)
-    unit = run(
-        cases,
-        mass_scale=torch.ones(N, dtype=torch.float64),
-        r_offset=torch.zeros(N, 2, 3, dtype=torch.float64),
-    )
+    one = torch.ones(N, dtype=torch.float64)
+    unit = run(cases, mass_scale=one, inertia_scale=one, jac_scale=one, r_offset=torch.zeros(N, 2, 3))
     np.testing.assert_allclose(unit.F_star.numpy(), run(cases).F_star.numpy(), rtol=1e-13, atol=1e-13)
 
 
@@ -296,14 +223,14 @@ def test_shape_errors_name_the_tensor(cases, name, shape, expected):
     t = to_torch(cases, torch.float64)
     t[name] = torch.zeros(shape, dtype=torch.float64)
     with pytest.raises(ValueError, match=expected):
-        centroidal_torch(params=P, **t)
+        torch_controller(t, P)
 
 
 def test_dtype_mismatch_and_bad_params(cases):
     t = to_torch(cases, torch.float64)
     t["w"] = t["w"].float()
     with pytest.raises(ValueError, match="w is torch.float32"):
-        centroidal_torch(params=P, **t)
+        torch_controller(t, P)
     with pytest.raises(ValueError, match="tau_limit"):
         CentroidalParams(tau_limit=(1.0,) * 5)
     with pytest.raises(ValueError, match="K_lin"):

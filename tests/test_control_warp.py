@@ -9,9 +9,9 @@ import torch
 
 wp = pytest.importorskip("warp")
 
-from test_control_torch import kkt_reference, mjc_case, random_cases, rel_err, to_torch  # noqa: E402
+from support import kkt_reference, mjc_case, random_cases, rel_err, to_torch, torch_controller, warp_launch  # noqa: E402
 
-from hybridmimic_rl.control import CentroidalParams, centroidal_torch, pd_torque  # noqa: E402
+from hybridmimic_rl.control import CentroidalParams, pd_torque  # noqa: E402
 from robots.t1.constants import KD_HYBRID, KP_HYBRID, NUM_JOINTS  # noqa: E402
 
 P = CentroidalParams()
@@ -32,8 +32,13 @@ def cases():
     return random_cases(N, seed=5)
 
 
+PD_KEYS = ("qpos", "qvel", "ctrl", "clip_ctrl", "ctrl_copy")
+
+
 def launch(ctl, case, **kw):
-    ctl.launch(**to_torch(case, torch.float32), **kw)
+    """Launch on a numpy case (+ ``kw``: extra inputs such as noise or q_cmd, and PD-sum args)."""
+    pd = {k: kw.pop(k) for k in PD_KEYS if k in kw}
+    warp_launch(ctl, {**to_torch(case, torch.float32), **kw}, **pd)
     wp.synchronize_device(ctl.device)
     return {k: v.clone() for k, v in vars(ctl.out()).items()}
 
@@ -41,7 +46,7 @@ def launch(ctl, case, **kw):
 def test_matches_kkt_and_torch(ctl, cases):
     out = launch(ctl, cases)
     assert rel_err(out["F_star"].numpy().reshape(N, 12), kkt_reference(cases)).max() < 1e-4
-    ref = centroidal_torch(params=P, **to_torch(cases, torch.float64))
+    ref = torch_controller(to_torch(cases, torch.float64), P)
     for name in ("u_ff", "u_ff_raw", "xddot_cmd"):
         np.testing.assert_allclose(
             out[name].double().numpy(), getattr(ref, name).numpy(), rtol=1e-4, atol=2e-3
@@ -59,7 +64,7 @@ def test_one_foot_off_and_no_rtc(ctl, cases):
 
     p_off = CentroidalParams(use_rtc=False)
     out_off = CentroidalWarp(N, p_off, "cpu", layout=ctl.layout)
-    out_off.launch(**to_torch(cases, torch.float32))
+    warp_launch(out_off, to_torch(cases, torch.float32))
     F_off = out_off.out().F_star.double().numpy().reshape(N, 12)
     assert rel_err(F_off, kkt_reference(cases, p_off)).max() < 1e-4
 
@@ -73,7 +78,7 @@ def test_randomisation_hooks_match_torch(ctl, cases):
         r_offset=rng.uniform(-0.02, 0.02, (N, 2, 3)),
     )
     out = launch(ctl, cases, **to_torch(dr, torch.float32))
-    ref = centroidal_torch(params=P, **to_torch(cases, torch.float64), **to_torch(dr, torch.float64))
+    ref = torch_controller({**to_torch(cases, torch.float64), **to_torch(dr, torch.float64)}, P)
     np.testing.assert_allclose(out["F_star"].double().numpy(), ref.F_star.numpy(), rtol=1e-4, atol=2e-3)
     np.testing.assert_allclose(out["u_ff_raw"].double().numpy(), ref.u_ff_raw.numpy(), rtol=1e-4, atol=2e-3)
 
@@ -124,7 +129,7 @@ def test_fused_pd_sum_and_warp_arrays(ctl, cases):
     wp_in = {
         k: wp.array(np.asarray(v, dtype=np.float32), dtype=wp.float32, device="cpu") for k, v in cases.items()
     }
-    ctl.launch(**wp_in)
+    warp_launch(ctl, wp_in)
     torch.testing.assert_close(ctl.out().F_star, out["F_star"], rtol=0, atol=0)
 
 
@@ -143,15 +148,15 @@ def test_degenerate_inputs_stay_finite(ctl, cases):
 def test_launch_errors(ctl, cases):
     t = to_torch(cases, torch.float32)
     with pytest.raises(ValueError, match=r"u_ref has shape \(8, 22\), expected \(8, 23\)"):
-        ctl.launch(**dict(t, u_ref=torch.zeros(N, 22)))
+        warp_launch(ctl, dict(t, u_ref=torch.zeros(N, 22)))
     with pytest.raises(ValueError, match="H must be float32"):
-        ctl.launch(**dict(t, H=t["H"].double()))
-    with pytest.raises(ValueError, match="pass all of q_cmd"):
-        ctl.launch(**t, q_cmd=torch.zeros(N, NUM_JOINTS))
+        warp_launch(ctl, dict(t, H=t["H"].double()))
+    with pytest.raises(ValueError, match="pass all of cmd.q_cmd"):
+        warp_launch(ctl, dict(t, q_cmd=torch.zeros(N, NUM_JOINTS)))
     with pytest.raises(ValueError, match="contiguous"):
-        ctl.launch(**dict(t, xdot=torch.zeros(6, N).T))
+        warp_launch(ctl, dict(t, xdot=torch.zeros(6, N).T))
     with pytest.raises(ValueError, match="ctrl_copy needs the PD sum"):
-        ctl.launch(**t, ctrl_copy=torch.zeros(N, NUM_JOINTS))
+        warp_launch(ctl, t, ctrl_copy=torch.zeros(N, NUM_JOINTS))
 
 
 def test_layouts_agree(cases):

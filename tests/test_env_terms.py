@@ -10,6 +10,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
+from hybridmimic_rl.control import ControllerNoise
 from hybridmimic_rl.envs import actions as A
 from hybridmimic_rl.envs import events as E
 from hybridmimic_rl.envs import math_utils as M
@@ -367,9 +368,9 @@ def test_reset_state_noise_and_limits():
 
 
 def test_controller_noise_ranges():
-    noise = E.ControllerNoise.identity(300, "cpu")
+    noise = ControllerNoise.identity(300, "cpu")
     E.sample_controller_noise(noise, EventsCfg(), torch.Generator().manual_seed(0))
-    for t in (noise.mass, noise.inertia, noise.jacobian):
+    for t in (noise.mass_scale, noise.inertia_scale, noise.jac_scale):
         assert 0.98 <= float(t.min()) and float(t.max()) <= 1.02 and float(t.std()) > 0.005
     assert float(noise.r_offset.abs().max()) <= 0.02
 

@@ -7,25 +7,14 @@ robot from MuJoCo C.
 
 from __future__ import annotations
 
-import dataclasses
-
 import mujoco
 import numpy as np
 
 from robots.t1.constants import FOOT_SITES
 
 from .params import N_F, CentroidalParams
+from .types import ControllerCommand, ControllerOutput, ControllerState
 from .validate import INPUT_SHAPES
-
-
-@dataclasses.dataclass
-class ControllerOutNp:
-    """Outputs for one robot: F_star (2, 6), u_ff (n,) clipped, u_ff_raw (n,), xddot_cmd (6,)."""
-
-    F_star: np.ndarray
-    u_ff: np.ndarray
-    u_ff_raw: np.ndarray
-    xddot_cmd: np.ndarray
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -51,19 +40,11 @@ def _solve_equilibrated(Q: np.ndarray, B: np.ndarray, eps: float) -> np.ndarray:
 
 
 def centroidal_np(
-    J: np.ndarray,
-    H: np.ndarray,
-    r: np.ndarray,
-    m: float,
-    I_c: np.ndarray,
-    xdot: np.ndarray,
-    xdot_cmd: np.ndarray,
-    u_ref: np.ndarray,
-    w: np.ndarray,
-    params: CentroidalParams,
-) -> ControllerOutNp:
-    """u_ff for one robot (eqs. 7-12). Shapes as ``centroidal_torch`` without the leading N."""
-    arrays = dict(J=J, H=H, r=r, m=m, I_c=I_c, xdot=xdot, xdot_cmd=xdot_cmd, u_ref=u_ref, w=w)
+    state: ControllerState, cmd: ControllerCommand, params: CentroidalParams
+) -> ControllerOutput:
+    """u_ff for one robot (eqs. 7-12); numpy arrays of the :mod:`~hybridmimic_rl.control.types`
+    shapes (no leading N), float64."""
+    arrays = {**state.as_dict(), "xdot_cmd": cmd.xdot_cmd, "u_ref": cmd.u_ref, "w": cmd.w}
     arrays = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()}
     for name, a in arrays.items():
         if a.shape != INPUT_SHAPES[name]:
@@ -93,12 +74,12 @@ def centroidal_np(
 
     u_ff_raw = H[6:] - J_a.T @ F  # eq. 7
     tau = np.asarray(params.tau_limit)
-    return ControllerOutNp(F.reshape(2, 6), np.clip(u_ff_raw, -tau, tau), u_ff_raw, xddot_cmd)
+    return ControllerOutput(F.reshape(2, 6), np.clip(u_ff_raw, -tau, tau), u_ff_raw, xddot_cmd)
 
 
 def controller_inputs_mjc(
     model: mujoco.MjModel, data: mujoco.MjData, foot_sites: tuple[str, str] = FOOT_SITES
-) -> dict[str, np.ndarray | float]:
+) -> ControllerState:
     """J, H, r, m, I_c, xdot of one robot from MuJoCo C (call after mj_forward or mj_step1).
 
     J: [jacp; jacr] at the sole sites (world frame); H = qfrc_bias; r = site - CoM;
@@ -122,7 +103,7 @@ def controller_inputs_mjc(
     jac_com = np.zeros((3, model.nv))
     mujoco.mj_jacSubtreeCom(model, data, jac_com, 1)
     base_ang_w = data.xmat[1].reshape(3, 3) @ data.qvel[3:6]
-    return dict(
+    return ControllerState(
         J=J,
         H=data.qfrc_bias.copy(),
         r=np.stack([data.site_xpos[sid] - com for sid in site_ids]),

@@ -23,23 +23,13 @@ Numerics (identical in the Warp kernel and the numpy path):
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 
 import torch
 
 from .params import N_F, CentroidalParams
+from .types import ControllerCommand, ControllerNoise, ControllerOutput, ControllerState
 from .validate import check_same_kind, check_shapes
-
-
-@dataclasses.dataclass
-class ControllerOut:
-    """Outputs of the centroidal controller (batched over envs)."""
-
-    F_star: torch.Tensor  # (N, 2, 6) [F_lin; F_ang] per foot, world frame
-    u_ff: torch.Tensor  # (N, n) clipped to +-tau_limit
-    u_ff_raw: torch.Tensor  # (N, n) before clipping
-    xddot_cmd: torch.Tensor  # (N, 6)
 
 
 @functools.lru_cache(maxsize=32)
@@ -145,67 +135,36 @@ def solve_constrained_qp(
 
 
 def centroidal_torch(
-    J: torch.Tensor,
-    H: torch.Tensor,
-    r: torch.Tensor,
-    m: torch.Tensor,
-    I_c: torch.Tensor,
-    xdot: torch.Tensor,
-    xdot_cmd: torch.Tensor,
-    u_ref: torch.Tensor,
-    w: torch.Tensor,
+    state: ControllerState,
+    cmd: ControllerCommand,
     params: CentroidalParams,
-    *,
-    mass_scale: torch.Tensor | None = None,
-    inertia_scale: torch.Tensor | None = None,
-    jac_scale: torch.Tensor | None = None,
-    r_offset: torch.Tensor | None = None,
-) -> ControllerOut:
-    """HybridMimic feed-forward torque (eqs. 7-12), batched; float32/float64 follow the inputs.
+    noise: ControllerNoise | None = None,
+) -> ControllerOutput:
+    """HybridMimic feed-forward torque (eqs. 7-12), batched over N envs; float32/float64 follow
+    the inputs (shapes: :mod:`~hybridmimic_rl.control.types` with a leading N).
 
-    Shapes: J (N,2,6,nv), H (N,nv), r (N,2,3) = foot_pos - com_pos, m (N,), I_c (N,3,3),
-    xdot (N,6) = [com_vel; base_ang_vel_w], xdot_cmd (N,6) world frame, u_ref (N,n), w (N,2).
-
-    HybridMimic-input randomisation (Table III; the controller's model only, defaults = none):
-    ``mass_scale (N,)`` multiplies m, ``inertia_scale (N,)`` multiplies I_c (a per-env scalar
-    keeps I_c symmetric positive definite), ``jac_scale (N,)`` multiplies both feet's J (used in
-    the cost and in u_ff), ``r_offset (N,2,3)`` is added to the lever arms.
+    ``noise`` (Table III's HybridMimic-input randomisation, the controller's model only; None:
+    none) scales m, I_c and both feet's J (in the cost and in u_ff) and offsets the lever arms r.
     """
-    tensors = dict(
-        J=J,
-        H=H,
-        r=r,
-        m=m,
-        I_c=I_c,
-        xdot=xdot,
-        xdot_cmd=xdot_cmd,
-        u_ref=u_ref,
-        w=w,
-        mass_scale=mass_scale,
-        inertia_scale=inertia_scale,
-        jac_scale=jac_scale,
-        r_offset=r_offset,
-    )
+    tensors = {**state.as_dict(), **cmd.as_dict(), **(noise.as_dict() if noise is not None else {})}
     N = check_shapes("centroidal_torch", tensors)
     check_same_kind("centroidal_torch", tensors)
+    J, m, I_c, r = state.J, state.m, state.I_c, state.r
     p = _param_tensors(params, J.device, J.dtype)
 
-    if mass_scale is not None:
-        m = m * mass_scale
-    if inertia_scale is not None:
-        I_c = I_c * inertia_scale[:, None, None]
-    if r_offset is not None:
-        r = r + r_offset
     J_a = J.reshape(N, N_F, -1)[:, :, 6:]  # (N, 12, n): J_a^T of the docstring
-    if jac_scale is not None:
-        J_a = J_a * jac_scale[:, None, None]
+    if noise is not None:
+        m = m * noise.mass_scale
+        I_c = I_c * noise.inertia_scale[:, None, None]
+        r = r + noise.r_offset
+        J_a = J_a * noise.jac_scale[:, None, None]
 
-    xddot_cmd = p["K_vel"] * (xdot_cmd - xdot)  # eq. 10
+    xddot_cmd = p["K_vel"] * (cmd.xdot_cmd - state.xdot)  # eq. 10
     b = xddot_cmd - p["g_hat"]
     h = torch.cat([m[:, None] * b[:, :3], (I_c @ b[:, 3:].unsqueeze(-1)).squeeze(-1)], -1)
-    Q, c = qp_matrices(J_a, u_ref, w, params)
+    Q, c = qp_matrices(J_a, cmd.u_ref, cmd.w, params)
     F = solve_constrained_qp(Q, c, constraint_G(r), h, params.eps_reg)
 
-    u_ff_raw = H[:, 6:] - (J_a.transpose(-1, -2) @ F.unsqueeze(-1)).squeeze(-1)  # eq. 7
+    u_ff_raw = state.H[:, 6:] - (J_a.transpose(-1, -2) @ F.unsqueeze(-1)).squeeze(-1)  # eq. 7
     u_ff = torch.maximum(torch.minimum(u_ff_raw, p["tau_limit"]), -p["tau_limit"])
-    return ControllerOut(F_star=F.reshape(N, 2, 6), u_ff=u_ff, u_ff_raw=u_ff_raw, xddot_cmd=xddot_cmd)
+    return ControllerOutput(F_star=F.reshape(N, 2, 6), u_ff=u_ff, u_ff_raw=u_ff_raw, xddot_cmd=xddot_cmd)

@@ -15,8 +15,8 @@ import warp as wp
 from robots.t1.constants import NUM_DOF, NUM_JOINTS, NUM_QPOS
 
 from . import warp_kernels as K
-from .centroidal_torch import ControllerOut
 from .params import CentroidalParams
+from .types import ControllerCommand, ControllerNoise, ControllerOutput, ControllerState
 from .validate import check_shapes
 
 NU = NUM_JOINTS
@@ -41,11 +41,13 @@ def _as_wp(name: str, x, shape: tuple[int, ...]) -> wp.array:
 class CentroidalWarp:
     """Persistent buffers + the controller's kernel launches per tick (graph-capturable).
 
-    ``launch`` takes the inputs of ``centroidal_torch`` (torch tensors, zero-copy, or wp.arrays;
-    float32, contract shapes) and writes ``F_star``, ``u_ff``, ``u_ff_raw``, ``xddot_cmd``. With
-    ``q_cmd, qpos, qvel, ctrl`` it also writes ``ctrl = u_ff + u_PD`` (K_P, K_D given at init),
-    clipped to the torque limits with ``clip_ctrl=True`` and also into ``ctrl_copy`` when given.
-    Outputs are exposed as torch views via ``out()``.
+    ``launch`` takes the inputs of ``centroidal_torch`` (a :class:`ControllerState`, a
+    :class:`ControllerCommand`, optionally a :class:`ControllerNoise`, whose fields are torch
+    tensors, zero-copy, or wp.arrays; float32, contract shapes) and writes ``F_star``, ``u_ff``,
+    ``u_ff_raw``, ``xddot_cmd``. With ``qpos, qvel, ctrl`` (and ``cmd.q_cmd``) it also writes
+    ``ctrl = u_ff + u_PD`` (K_P, K_D given at init), clipped to the torque limits with
+    ``clip_ctrl=True`` and also into ``ctrl_copy`` when given. Outputs are exposed as torch views
+    via ``out()``.
 
     ``layout``: ``"fused"`` (default: one kernel, one thread per world), ``"split"`` (three
     kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``) or ``"split_rhs"`` (four
@@ -99,21 +101,10 @@ class CentroidalWarp:
 
     def launch(
         self,
-        J,
-        H,
-        r,
-        m,
-        I_c,
-        xdot,
-        xdot_cmd,
-        u_ref,
-        w,
+        state: ControllerState,
+        cmd: ControllerCommand,
+        noise: ControllerNoise | None = None,
         *,
-        mass_scale=None,
-        inertia_scale=None,
-        jac_scale=None,
-        r_offset=None,
-        q_cmd=None,
         qpos=None,
         qvel=None,
         ctrl=None,
@@ -122,30 +113,14 @@ class CentroidalWarp:
     ) -> None:
         """One controller evaluation for all worlds (see the class docstring); no host sync."""
         N = self.N
-        check_shapes(
-            "CentroidalWarp.launch",
-            dict(
-                J=J,
-                H=H,
-                r=r,
-                m=m,
-                I_c=I_c,
-                xdot=xdot,
-                xdot_cmd=xdot_cmd,
-                u_ref=u_ref,
-                w=w,
-                mass_scale=mass_scale,
-                inertia_scale=inertia_scale,
-                jac_scale=jac_scale,
-                r_offset=r_offset,
-            ),
-            N=N,
-        )
+        noise_d = noise.as_dict() if noise is not None else {}
+        check_shapes("CentroidalWarp.launch", {**state.as_dict(), **cmd.as_dict(), **noise_d}, N=N)
+        q_cmd = cmd.q_cmd
         pd = (q_cmd, qpos, qvel, ctrl)
         with_pd = all(x is not None for x in pd)
         if any(x is not None for x in pd) and not with_pd:
             raise ValueError(
-                "CentroidalWarp.launch: pass all of q_cmd, qpos, qvel, ctrl for the PD sum, or none"
+                "CentroidalWarp.launch: pass all of cmd.q_cmd, qpos, qvel, ctrl for the PD sum, or none"
             )
         if with_pd and not self._has_gains:
             raise ValueError("CentroidalWarp.launch: PD sum requested but K_P/K_D were not given at init")
@@ -163,19 +138,23 @@ class CentroidalWarp:
                     f"CentroidalWarp.launch: {name} has shape {tuple(x.shape)}, expected {shape}"
                 )
         one, empty, p = self._ones, self._empty_u, self.params
-        J_ = _as_wp("J", J, (N, 12, NUM_DOF))
-        H_ = _as_wp("H", H, (N, NUM_DOF))
-        r_ = _as_wp("r", r, (N, 6))
-        m_ = _as_wp("m", m, (N,))
-        I_c_ = _as_wp("I_c", I_c, (N, 9))
-        xdot_ = _as_wp("xdot", xdot, (N, 6))
-        xdot_cmd_ = _as_wp("xdot_cmd", xdot_cmd, (N, 6))
-        u_ref_ = _as_wp("u_ref", u_ref, (N, NU))
-        w_ = _as_wp("w", w, (N, 2))
-        ms = one if mass_scale is None else _as_wp("mass_scale", mass_scale, (N,))
-        isc = one if inertia_scale is None else _as_wp("inertia_scale", inertia_scale, (N,))
-        jsc = one if jac_scale is None else _as_wp("jac_scale", jac_scale, (N,))
-        r_off = self._zeros_r if r_offset is None else _as_wp("r_offset", r_offset, (N, 6))
+        s = state
+        J_ = _as_wp("J", s.J, (N, 12, NUM_DOF))
+        H_ = _as_wp("H", s.H, (N, NUM_DOF))
+        r_ = _as_wp("r", s.r, (N, 6))
+        m_ = _as_wp("m", s.m, (N,))
+        I_c_ = _as_wp("I_c", s.I_c, (N, 9))
+        xdot_ = _as_wp("xdot", s.xdot, (N, 6))
+        xdot_cmd_ = _as_wp("xdot_cmd", cmd.xdot_cmd, (N, 6))
+        u_ref_ = _as_wp("u_ref", cmd.u_ref, (N, NU))
+        w_ = _as_wp("w", cmd.w, (N, 2))
+        if noise is None:
+            ms, isc, jsc, r_off = one, one, one, self._zeros_r
+        else:
+            ms = _as_wp("mass_scale", noise.mass_scale, (N,))
+            isc = _as_wp("inertia_scale", noise.inertia_scale, (N,))
+            jsc = _as_wp("jac_scale", noise.jac_scale, (N,))
+            r_off = _as_wp("r_offset", noise.r_offset, (N, 6))
         if with_pd:
             pd_in = [_as_wp("q_cmd", q_cmd, (N, NU)), _as_wp("qpos", qpos, (N, NUM_QPOS)),
                      _as_wp("qvel", qvel, (N, NUM_DOF))]  # fmt: skip
@@ -216,9 +195,9 @@ class CentroidalWarp:
             outputs=torque_out, **kw,
         )  # fmt: skip
 
-    def out(self) -> ControllerOut:
+    def out(self) -> ControllerOutput:
         """Torch views (zero-copy) of the persistent outputs, contract shapes."""
-        return ControllerOut(
+        return ControllerOutput(
             F_star=wp.to_torch(self.F_star).view(self.N, 2, 6),
             u_ff=wp.to_torch(self.u_ff),
             u_ff_raw=wp.to_torch(self.u_ff_raw),

@@ -71,6 +71,18 @@ class CentroidalParams:
         if not (math.isfinite(self.w_min) and math.isfinite(self.w_max) and self.w_min < self.w_max):
             raise ValueError(f"CentroidalParams: need finite w_min < w_max, got {self.w_min}, {self.w_max}")
 
+    @classmethod
+    def from_cfg(cls, cfg, *, use_rtc: bool | None = None) -> CentroidalParams:
+        """The gains of a config object or mapping with ``K_vel_lin, K_vel_ang, K_tau, K_lin, K_ang``
+        (the env's ``ControllerCfg``, the deploy metadata's ``"controller"`` dict) and, where it has
+        them, ``tau_limit`` and ``use_rtc``; ``use_rtc`` given here wins (the variant decides)."""
+        get = cfg.get if isinstance(cfg, dict) else lambda k, d=None: getattr(cfg, k, d)
+        kw = {k: float(get(k)) for k in ("K_vel_lin", "K_vel_ang", "K_tau", "K_lin", "K_ang")}
+        if get("tau_limit") is not None:
+            kw["tau_limit"] = tuple(get("tau_limit"))
+        rtc = use_rtc if use_rtc is not None else get("use_rtc", True)
+        return cls(**kw, use_rtc=bool(rtc))
+
     @property
     def K_tau_eff(self) -> float:
         """K_tau actually used: 0 for the -RTC ablation."""

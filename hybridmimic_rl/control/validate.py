@@ -10,28 +10,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from robots.t1.constants import NUM_DOF, NUM_JOINTS
+from .types import ControllerCommand, ControllerNoise, ControllerState
 
-NV = NUM_DOF
-NU = NUM_JOINTS
-
-# Per-env shapes (leading N omitted) of every controller input, by contract name.
+# Per-env shapes (leading N omitted) of every controller input, by field name (control/types.py).
 INPUT_SHAPES: dict[str, tuple[int, ...]] = {
-    "J": (2, 6, NV),
-    "H": (NV,),
-    "r": (2, 3),
-    "m": (),
-    "I_c": (3, 3),
-    "xdot": (6,),
-    "xdot_cmd": (6,),
-    "u_ref": (NU,),
-    "w": (2,),
-    # optional HybridMimic-input randomisation (Table III)
-    "mass_scale": (),
-    "inertia_scale": (),
-    "jac_scale": (),
-    "r_offset": (2, 3),
-}
+    **ControllerState.SHAPES, **ControllerCommand.SHAPES, **ControllerNoise.SHAPES,
+}  # fmt: skip
 
 
 def check_shapes(where: str, tensors: Mapping[str, object], N: int | None = None) -> int:

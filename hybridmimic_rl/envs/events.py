@@ -22,10 +22,10 @@ root pose / velocity perturbation (``EventsCfg.init_root_pose`` / ``init_root_ve
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import torch
 
+from hybridmimic_rl.control import ControllerNoise
 from robots.t1 import constants as C
 
 from .commands import RefState
@@ -116,25 +116,11 @@ def randomize_friction(backend, cfg: EventsCfg, gen) -> torch.Tensor:
     return mu
 
 
-@dataclass
-class ControllerNoise:
-    """HybridMimic-input DR (Table III): multipliers / offsets of the controller's model inputs."""
-
-    mass: torch.Tensor  # (N,)
-    inertia: torch.Tensor  # (N,)
-    jacobian: torch.Tensor  # (N,)
-    r_offset: torch.Tensor  # (N, 2, 3)
-
-    @classmethod
-    def identity(cls, num_envs: int, device) -> ControllerNoise:
-        z = torch.zeros(num_envs, device=device)
-        return cls(z + 1.0, z + 1.0, z + 1.0, torch.zeros(num_envs, 2, 3, device=device))
-
-
 def sample_controller_noise(noise: ControllerNoise, cfg: EventsCfg, gen) -> None:
-    """Resample in place (persistent buffers, so a captured substep hook sees the new values)."""
-    N, dev = noise.mass.shape[0], noise.mass.device
-    noise.mass.copy_(1.0 + symmetric(cfg.ctrl_mass, (N,), dev, gen))
-    noise.inertia.copy_(1.0 + symmetric(cfg.ctrl_inertia, (N,), dev, gen))
-    noise.jacobian.copy_(1.0 + symmetric(cfg.ctrl_jacobian, (N,), dev, gen))
+    """HybridMimic-input DR (Table III), resampled in place (persistent buffers, so a captured
+    substep hook sees the new values): ``m, I_c, J`` multipliers and the lever-arm offset."""
+    N, dev = noise.mass_scale.shape[0], noise.mass_scale.device
+    noise.mass_scale.copy_(1.0 + symmetric(cfg.ctrl_mass, (N,), dev, gen))
+    noise.inertia_scale.copy_(1.0 + symmetric(cfg.ctrl_inertia, (N,), dev, gen))
+    noise.jac_scale.copy_(1.0 + symmetric(cfg.ctrl_jacobian, (N,), dev, gen))
     noise.r_offset.copy_(symmetric(cfg.ctrl_r_offset, (N, 2, 3), dev, gen))

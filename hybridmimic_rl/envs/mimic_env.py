@@ -27,7 +27,7 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from hybridmimic_rl.control import CentroidalParams
+from hybridmimic_rl.control import CentroidalParams, ControllerNoise, SubstepController
 from hybridmimic_rl.math.precision import fp32_matmul_precision
 from hybridmimic_rl.sim import make_backend
 from robots.t1 import constants as C
@@ -39,16 +39,19 @@ from . import terminations as T
 from .actions import ActionScales, action_dim, check_actions, process_actions
 from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
 from .config import BEYONDMIMIC_TERMS, HYBRID_TERMS, MimicEnvCfg
-from .controller import SubstepController
 from .layout import env_layout
 from .step_graph import StepGraph
 
 TERMINATIONS = ("anchor_height", "anchor_ori", "ee_height", "physics_failure", "time_out")
 
 
-def _controller_view(name: str) -> property:
-    """Read-only view of the substep controller's persistent buffer ``name`` (viewer / exporter)."""
-    return property(lambda self: getattr(self.controller, name), doc=f"``controller.{name}``")
+def _controller_view(part: str, name: str) -> property:
+    """Read-only view of the substep controller's persistent buffer ``controller.<part>.<name>``
+    (``part`` "" for the controller itself): rewards, viewer and exporter read these."""
+    if not part:
+        return property(lambda self: getattr(self.controller, name), doc=f"``controller.{name}``")
+    doc = f"``controller.{part}.{name}``"
+    return property(lambda self: getattr(getattr(self.controller, part), name), doc=doc)
 
 
 class MimicEnv(VecEnv):
@@ -88,25 +91,15 @@ class MimicEnv(VecEnv):
         K_P = torch.tensor(C.KP_BEYONDMIMIC if bm else C.KP_HYBRID, **f32)
         K_D = torch.tensor(C.KD_BEYONDMIMIC if bm else C.KD_HYBRID, **f32)
         cc = cfg.controller
-        self.params = (
-            None
-            if bm
-            else CentroidalParams(
-                K_vel_lin=cc.K_vel_lin,
-                K_vel_ang=cc.K_vel_ang,
-                K_tau=cc.K_tau,
-                K_lin=cc.K_lin,
-                K_ang=cc.K_ang,
-                use_rtc=self.variant_spec.reference_torque_cost,
-            )
-        )
-        self.ctrl_noise = E.ControllerNoise.identity(N, dev)
+        rtc = self.variant_spec.reference_torque_cost
+        self.params = None if bm else CentroidalParams.from_cfg(cc, use_rtc=rtc)
+        self.ctrl_noise = ControllerNoise.identity(N, dev)
         use_warp = cc.kernel == "warp" or (
             cc.kernel == "auto" and cfg.backend == "warp" and dev.type == "cuda"
         )
         self.controller = SubstepController(
-            N, dev, cfg.is_hybrid, self.params, K_P, K_D, self.tau_limit, self.ctrl_noise, use_warp,
-            cc.warp_layout, cc.warp_block_dim,
+            N, dev, self.params, K_P, K_D, self.tau_limit, self.ctrl_noise, use_warp, cc.warp_layout,
+            cc.warp_block_dim,
         )  # fmt: skip
         self.sim.set_substep_hook(self.controller)
         self.reward_names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if cfg.is_hybrid else ())
@@ -186,11 +179,11 @@ class MimicEnv(VecEnv):
             self.ref_contact,
             (self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing),
         )
-        c.q_cmd.copy_(cmd["q_cmd"])
+        c.cmd.q_cmd.copy_(cmd["q_cmd"])
         if self.cfg.is_hybrid:
-            c.u_ref.copy_(cmd["u_ref"])
-            c.w.copy_(cmd["w"])
-            c.xdot_cmd.copy_(cmd["xdot_cmd"])
+            c.cmd.u_ref.copy_(cmd["u_ref"])
+            c.cmd.w.copy_(cmd["w"])
+            c.cmd.xdot_cmd.copy_(cmd["xdot_cmd"])
             if self.cfg.events.enabled:
                 E.sample_controller_noise(self.ctrl_noise, self.cfg.events, self.gen)
         self.sim.step(self.cfg.decimation)
@@ -388,14 +381,14 @@ class MimicEnv(VecEnv):
         return self.history.flat(), critic
 
     # ------------------------------------------------------------------ viewer / exporter
-    F_star = _controller_view("F_star")
-    u_ff = _controller_view("u_ff")
-    u_ff_raw = _controller_view("u_ff_raw")
-    u_ref = _controller_view("u_ref")
-    w = _controller_view("w")
-    u = _controller_view("u")
-    xddot_cmd = _controller_view("xddot_cmd")
-    xdot_cmd = _controller_view("xdot_cmd")
+    F_star = _controller_view("out", "F_star")
+    u_ff = _controller_view("out", "u_ff")
+    u_ff_raw = _controller_view("out", "u_ff_raw")
+    xddot_cmd = _controller_view("out", "xddot_cmd")
+    u_ref = _controller_view("cmd", "u_ref")
+    w = _controller_view("cmd", "w")
+    xdot_cmd = _controller_view("cmd", "xdot_cmd")
+    u = _controller_view("", "u")
 
     def layout(self) -> dict:
         """Action / observation layout for ONNX metadata (:func:`layout.env_layout`)."""

@@ -4,7 +4,7 @@ Reads only what a deployer has: the exported ``policy.onnx`` + ``policy.json`` (
 :func:`hybridmimic_rl.rl.export.deploy_metadata`) and a motion clip. Per physics step (dt from the
 metadata, 500 Hz)::
 
-    mj_step1 → [controller tick?] u_FF = centroidal_np(J, H, r, m, I_c, xdot, xdot_cmd, u_ref, w)
+    mj_step1 → [controller tick?] u_FF = centroidal_np(state, command, params)
              → u = clip(u_FF + K_P (q_cmd - q) - K_D qd, ±tau_limit)  (eqs. 5-7)  → mj_step2
 
 and every ``decimation`` steps (50 Hz) the policy reads the observation (Table I, history 4, the
@@ -26,7 +26,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from hybridmimic_rl.control import CentroidalParams, centroidal_np, controller_inputs_mjc, pd_torque
+from hybridmimic_rl.control import (
+    CentroidalParams,
+    ControllerCommand,
+    centroidal_np,
+    controller_inputs_mjc,
+    pd_torque,
+)
 from hybridmimic_rl.eval.metrics import BaseTrajectory
 from robots.t1.constants import T1_XML
 
@@ -160,16 +166,8 @@ def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact:
 
 
 def controller_params(meta: dict) -> CentroidalParams:
-    c = meta["controller"]
-    return CentroidalParams(
-        K_vel_lin=c["K_vel_lin"],
-        K_vel_ang=c["K_vel_ang"],
-        K_tau=c["K_tau"],
-        K_lin=c["K_lin"],
-        K_ang=c["K_ang"],
-        tau_limit=tuple(c["tau_limit"]),
-        use_rtc=c["use_rtc"],
-    )
+    """The controller gains of the deploy metadata (``meta["controller"]``, with ``use_rtc``)."""
+    return CentroidalParams.from_cfg(meta["controller"])
 
 
 def initial_state(model: mujoco.MjModel, ref: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -253,19 +251,8 @@ def run_deploy(
             mujoco.mj_step1(model, data)
             sim_t = phys * dt
             if hybrid and sim_t + 1e-9 >= next_tick:
-                inp = controller_inputs_mjc(model, data)
-                out = centroidal_np(
-                    inp["J"],
-                    inp["H"],
-                    inp["r"],
-                    inp["m"],
-                    inp["I_c"],
-                    inp["xdot"],
-                    cmd["xdot_cmd"],
-                    cmd["u_ref"],
-                    cmd["w"],
-                    params,
-                )
+                state = controller_inputs_mjc(model, data)
+                out = centroidal_np(state, ControllerCommand.from_dict(cmd), params)
                 u_ff, F_star = out.u_ff, out.F_star
                 ticks += 1
                 while next_tick <= sim_t + 1e-9:
