@@ -52,7 +52,7 @@ def test_deploy_obs_and_action_match_the_env(bundle):
     frame = observation_frame(meta, ref, s.qpos[0].double().numpy(), s.qvel[0].double().numpy())
     from hybridmimic_rl.envs import observations as O
 
-    env_frame = O.policy_frame(env.ref.joint_pos, env.ref.joint_vel, s.qpos, s.qvel, env.default_joint_pos)[0]
+    env_frame = O.frame(env, env.cfg.observations.policy)[0]
     np.testing.assert_allclose(frame, env_frame.double().numpy(), atol=1e-5)
 
     from hybridmimic_rl.envs.actions import process_actions

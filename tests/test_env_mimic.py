@@ -10,12 +10,13 @@ import torch
 
 from hybridmimic_rl.envs import VARIANTS, MimicEnv, MimicEnvCfg
 from hybridmimic_rl.envs import events as E
-from hybridmimic_rl.envs.config import BEYONDMIMIC_TERMS, HYBRID_TERMS
 from hybridmimic_rl.motion import clip_from_trajectory
 from robots.t1 import constants as C
 
 ACTION_DIM = {"beyondmimic": 23, "hybrid": 54, "hybrid_fcs": 52, "hybrid_fcs_rtc": 52}
-TRACKING = BEYONDMIMIC_TERMS[:6]
+TRACKING = ("anchor_pos", "anchor_ori", "body_pos", "body_ori", "body_lin_vel", "body_ang_vel")
+BEYONDMIMIC_TERMS = (*TRACKING, "action_rate", "undesired_contacts")  # Table II, as the env computes them
+HYBRID_TERMS = ("grf", "contact_state", "torque_limit", "centroidal_acc_lin", "centroidal_acc_ang")
 
 
 def short_clip(frames: int = 16, fps: float = 50.0):
@@ -92,7 +93,7 @@ def test_reference_replay_gives_max_tracking_reward(clip):
 
 
 def test_terminations_fire_and_feed_adaptive_sampling(clip):
-    env = make_env(clip, "beyondmimic", terminations__anchor_height=-1.0)
+    env = make_env(clip, "beyondmimic", terminations__anchor_height__params={"threshold": -1.0})
     _, _, dones, extras = env.step(torch.zeros(2, env.num_actions))
     assert dones.all() and not extras["time_outs"].any()
     assert float(extras["log"]["Episode_Termination/anchor_height"]) == 2.0

@@ -18,7 +18,8 @@ from hybridmimic_rl.envs import observations as O
 from hybridmimic_rl.envs import rewards as R
 from hybridmimic_rl.envs import terminations as T
 from hybridmimic_rl.envs.commands import AdaptiveSampler, RefState, relative_reference_bodies
-from hybridmimic_rl.envs.config import CommandCfg, EventsCfg, MimicEnvCfg, ObservationsCfg, RewardTerm
+from hybridmimic_rl.envs.config import CommandCfg, EventsCfg, MimicEnvCfg, ObservationsCfg
+from hybridmimic_rl.envs.terms import obs_dim, obs_slices
 from robots.t1 import constants as C
 
 NB, n = len(C.BODY_NAMES), C.NUM_JOINTS
@@ -113,24 +114,24 @@ def test_tracking_rewards_hand_computed():
     env = fake_env()
     env.sim.body_pos_w[0, 0] = torch.tensor([0.3, 0.0, 0.0])  # anchor 0.3 m off: eps = 0.09
     env.sim.body_quat_w[0, 0] = zquat(0.4)  # anchor 0.4 rad off
-    assert R.anchor_pos(env, RewardTerm(1.0, 0.3)).tolist() == pytest.approx([math.exp(-1.0), 1.0], rel=1e-5)
-    assert R.anchor_ori(env, RewardTerm(1.0, 0.4)).tolist() == pytest.approx([math.exp(-1.0), 1.0], rel=1e-5)
+    assert R.anchor_pos(env, sigma=0.3).tolist() == pytest.approx([math.exp(-1.0), 1.0], rel=1e-5)
+    assert R.anchor_ori(env, sigma=0.4).tolist() == pytest.approx([math.exp(-1.0), 1.0], rel=1e-5)
     # body terms average the squared error over the tracked bodies (0, 5, 17); body 1 is untracked
     env.sim.body_pos_w[1, 5] = torch.tensor([0.0, 0.2, 0.0])
     env.sim.body_pos_w[1, 1] = torch.tensor([5.0, 5.0, 5.0])
-    assert R.body_pos(env, RewardTerm(1.0, 0.2))[1].item() == pytest.approx(
+    assert R.body_pos(env, sigma=0.2)[1].item() == pytest.approx(
         math.exp(-(0.04 / 3) / 0.04), rel=1e-5
     )
     env.sim.body_quat_w[1, 17] = zquat(0.3)
-    assert R.body_ori(env, RewardTerm(1.0, 0.3))[1].item() == pytest.approx(
+    assert R.body_ori(env, sigma=0.3)[1].item() == pytest.approx(
         math.exp(-(0.09 / 3) / 0.09), rel=1e-4
     )
     env.sim.body_lin_vel_w[1, 0] = torch.tensor([1.0, 0.0, 0.0])
     env.sim.body_ang_vel_w[1, 0] = torch.tensor([0.0, 0.0, 2.0])
-    assert R.body_lin_vel(env, RewardTerm(1.0, 0.5))[1].item() == pytest.approx(
+    assert R.body_lin_vel(env, sigma=0.5)[1].item() == pytest.approx(
         math.exp(-(1 / 3) / 0.25), rel=1e-5
     )
-    assert R.body_ang_vel(env, RewardTerm(1.0, 2.09))[1].item() == pytest.approx(
+    assert R.body_ang_vel(env, sigma=2.09)[1].item() == pytest.approx(
         math.exp(-(4 / 3) / 2.09**2), rel=1e-5
     )
 
@@ -139,12 +140,12 @@ def test_regularisation_rewards():
     env = fake_env()
     env.action[0] = torch.tensor([1.0, 2.0, 0.0, 0.0])
     env.prev_action[0] = torch.tensor([0.0, 1.0, 0.0, 3.0])
-    assert R.action_rate(env, RewardTerm(-0.08)).tolist() == pytest.approx([11.0, 0.0])
+    assert R.action_rate(env).tolist() == pytest.approx([11.0, 0.0])
     env.sim.body_contact_force[0] = 0.0
     env.sim.body_contact_force[0, 6] = 5.0  # left hand on the ground: undesired
     env.sim.body_contact_force[0, 15] = 0.5  # below the 1 N threshold
     env.sim.body_contact_force[1, 17] = 300.0  # a foot: not in undesired_ids
-    assert R.undesired_contacts(env, RewardTerm(-0.5)).tolist() == [1.0, 0.0]
+    assert R.undesired_contacts(env, threshold=1.0).tolist() == [1.0, 0.0]
 
 
 def test_hybrid_rewards_hand_computed():
@@ -152,33 +153,35 @@ def test_hybrid_rewards_hand_computed():
     env.F_star[0, 0, 2] = 150.0
     env.sim.foot_wrench[0, 0, 2] = 200.0  # 50 N error: eps = 2500, sigma 100 -> e^-0.25
     env.sim.foot_wrench[1] = env.F_star[1]
-    assert R.grf(env, RewardTerm(0.15, 100.0)).tolist() == pytest.approx([math.exp(-0.25), 1.0], rel=1e-5)
+    assert R.grf(env, sigma=100.0).tolist() == pytest.approx([math.exp(-0.25), 1.0], rel=1e-5)
     # contact state: left foot loaded (30 N > 20 N) -> w_sim = +5, right foot 10 N -> -5; w = 0
     env.sim.foot_normal_force[:] = torch.tensor([30.0, 10.0])
     s5 = 1.0 / (1.0 + math.exp(-5.0))
     expect = -((s5 - 0.5) ** 2 + (1 - s5 - 0.5) ** 2)
-    assert R.contact_state(env, RewardTerm(0.5)).tolist() == pytest.approx([expect, expect], rel=1e-5)
+    assert R.contact_state(env).tolist() == pytest.approx([expect, expect], rel=1e-5)
     env.w[1] = torch.tensor([5.0, -5.0])
-    assert R.contact_state(env, RewardTerm(0.5))[1].item() == pytest.approx(0.0, abs=1e-7)
+    assert R.contact_state(env)[1].item() == pytest.approx(0.0, abs=1e-7)
     # torque limit: knee (60 N m) at -0.95 limit, soft limit 0.9 -> penalty 0.05 * 60 = 3
     knee = C.JOINT_NAMES.index("Left_Knee_Pitch")
     env.u_ff_raw[0, knee] = -0.95 * 60.0
     env.u_ff_raw[1, knee] = 0.85 * 60.0
-    assert R.torque_limit(env, RewardTerm(0.1)).tolist() == pytest.approx([-3.0, 0.0], rel=1e-5)
+    assert R.torque_limit(env, soft_ratio=0.9).tolist() == pytest.approx([-3.0, 0.0], rel=1e-5)
     env.xddot_cmd[0] = torch.tensor([6.0, 0, 0, 0, 12.0, 0])
-    assert R.centroidal_acc_lin(env, RewardTerm(0.1, 6.0)).tolist() == pytest.approx(
+    assert R.centroidal_acc_lin(env, sigma=6.0).tolist() == pytest.approx(
         [math.exp(-1), 1.0], rel=1e-5
     )
-    assert R.centroidal_acc_ang(env, RewardTerm(0.1, 12.0)).tolist() == pytest.approx(
+    assert R.centroidal_acc_ang(env, sigma=12.0).tolist() == pytest.approx(
         [math.exp(-1), 1.0], rel=1e-5
     )
 
 
 def test_compute_rewards_weights_and_dt():
     env = fake_env()
-    total, terms = R.compute_rewards(env, ("anchor_pos", "action_rate"), scale=0.02)
+    rc = env.cfg.rewards
+    chosen = {"anchor_pos": rc.anchor_pos, "action_rate": rc.action_rate}
+    total, terms = R.compute_rewards(env, chosen, scale=0.02)
     env.action[0, 0] = 1.0
-    total2, terms2 = R.compute_rewards(env, ("anchor_pos", "action_rate"), scale=0.02)
+    total2, terms2 = R.compute_rewards(env, chosen, scale=0.02)
     assert total.tolist() == pytest.approx([0.7 * 0.02] * 2)
     assert terms2["action_rate"].tolist() == pytest.approx([-0.08 * 0.02, 0.0])
     assert total2[0].item() == pytest.approx(0.02 * (0.7 - 0.08))
@@ -262,6 +265,7 @@ def test_adaptive_sampler_weights_failures():
 
 
 def test_policy_frame_and_history():
+    oc = ObservationsCfg()
     qpos = torch.zeros(1, 30)
     qpos[0, 3:7] = zquat(math.pi / 2)
     qpos[0, 7:] = torch.tensor(C.DEFAULT_JOINT_POS) + 0.1
@@ -269,9 +273,14 @@ def test_policy_frame_and_history():
     qvel[0, :3] = torch.tensor([1.0, 0.0, 0.0])  # world +x = base -y after a +90 deg yaw
     qvel[0, 3:6] = torch.tensor([0.0, 0.0, 0.5])
     q0 = torch.tensor(C.DEFAULT_JOINT_POS, dtype=torch.float32)
-    f = O.policy_frame(q0[None] + 0.2, torch.ones(1, n), qpos, qvel, q0)
-    sl = O.term_slices(O.POLICY_TERMS)
-    assert f.shape == (1, O.POLICY_FRAME_DIM) == (1, 4 * n + 6)
+    ref_anchor = dict(body_pos_w=torch.tensor([[[1.0, 2.0, 3.0]]]), body_quat_w=identity_quats(1)[:, None])
+    ref = SimpleNamespace(joint_pos=q0[None] + 0.2, joint_vel=torch.ones(1, n), **ref_anchor)
+    anchor = dict(body_pos_w=torch.zeros(1, 1, 3), body_quat_w=qpos[:, None, 3:7])
+    sim = SimpleNamespace(qpos=qpos, qvel=qvel, **anchor)
+    env = SimpleNamespace(ref=ref, sim=sim, default_joint_pos=q0, env_origin=torch.tensor([[1.0, 0.0, 0.0]]))
+    f = O.frame(env, oc.policy)
+    sl = obs_slices(oc.policy)
+    assert f.shape == (1, obs_dim(oc.policy)) == (1, 4 * n + 6)
     np.testing.assert_allclose(f[0, sl["base_lin_vel_b"]].numpy(), [0.0, -1.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(f[0, sl["base_ang_vel_b"]].numpy(), [0.0, 0.0, 0.5], atol=1e-6)
     np.testing.assert_allclose(f[0, sl["q"]].numpy(), 0.1, atol=1e-6)
@@ -282,19 +291,13 @@ def test_policy_frame_and_history():
     assert h.flat().tolist() == [[1, 1, 1, 1, 3, 3], [2, 2, 2, 2, 4, 4]]  # oldest first
     h.fill_masked(torch.tensor([False, True]), torch.tensor([[9.0, 9.0], [5.0, 5.0]]))
     assert h.flat().tolist() == [[1, 1, 1, 1, 3, 3], [5, 5, 5, 5, 5, 5]]  # only masked envs refilled
-    half = O.noise_scale(ObservationsCfg(), torch.device("cpu"))
-    x = torch.zeros(500, O.POLICY_FRAME_DIM)
+    half = O.noise_half_width(oc.policy, torch.device("cpu"))
+    x = torch.zeros(500, obs_dim(oc.policy))
     y = O.add_uniform_noise(x, half, torch.Generator().manual_seed(0))
     assert bool((y.abs() <= half).all()) and float(y[:, : 2 * n].abs().max()) == 0.0
     assert float(y[:, sl["base_lin_vel_b"]].abs().max()) > 0.4  # reaches near the +-0.5 bound
-    crit = O.critic_obs(
-        torch.tensor([[1.0, 2.0, 3.0]]),
-        identity_quats(1),
-        torch.zeros(1, 3),
-        qpos[:, 3:7],
-        torch.tensor([[1.0, 0.0, 0.0]]),
-    )
-    assert crit.shape == (1, O.CRITIC_DIM) and crit[0, :6].tolist() == [0.0, 2.0, 3.0, -1.0, 0.0, 0.0]
+    crit = O.frame(env, oc.critic)
+    assert crit.shape == (1, obs_dim(oc.critic)) and crit[0, :6].tolist() == [0.0, 2.0, 3.0, -1.0, 0.0, 0.0]
     np.testing.assert_allclose(crit[0, 12:].numpy(), [0, 1, 0, -1, 0, 0], atol=1e-6)  # R cols of +90 yaw
 
 

@@ -11,6 +11,10 @@ from dataclasses import dataclass, field
 
 from robots.t1 import constants as C
 
+from . import observations as O
+from . import rewards as R
+from . import terminations as T
+from .terms import ObsTerm, RewardTerm, TerminationTerm, terms_of
 from .variants import VARIANTS, Variant, get_variant
 
 # Tracked bodies of the BeyondMimic tracking rewards: trunk, waist, hips, shanks, feet,
@@ -33,73 +37,88 @@ TRACKED_BODIES: tuple[str, ...] = (
 )
 
 
-@dataclass
-class RewardTerm:
-    """``weight * f(env)``; ``sigma`` is the sensitivity of exponential terms ``exp(-eps / sigma^2)``."""
+def _reward(func, weight: float, group: str = "tracking", **params) -> RewardTerm:
+    return field(default_factory=lambda: RewardTerm(func, weight, dict(params), group))
 
-    weight: float
-    sigma: float = 1.0
+
+def _obs(func, dim: int, noise: float = 0.0) -> ObsTerm:
+    return field(default_factory=lambda: ObsTerm(func, dim, noise))
+
+
+def _termination(func, **params) -> TerminationTerm:
+    return field(default_factory=lambda: TerminationTerm(func, dict(params)))
 
 
 @dataclass
 class RewardsCfg:
-    """Table II. Tracking terms follow BeyondMimic (``exp(-eps / sigma^2)``: the paper's caption
-    drops the minus sign). ``scale_by_dt``: every term is multiplied by the policy dt (0.02 s), as
-    Isaac Lab's reward manager does, so the paper's weights keep BeyondMimic's meaning."""
+    """Table II, one entry per term (:class:`~hybridmimic_rl.envs.terms.RewardTerm`). Tracking
+    terms follow BeyondMimic (``exp(-eps / sigma^2)``: the paper's caption drops the minus sign).
+    ``scale_by_dt``: every term is multiplied by the policy dt (0.02 s), as Isaac Lab's reward
+    manager does, so the paper's weights keep BeyondMimic's meaning. A term of weight 0 is off."""
 
-    anchor_pos: RewardTerm = field(default_factory=lambda: RewardTerm(0.7, 0.3))
-    anchor_ori: RewardTerm = field(default_factory=lambda: RewardTerm(0.7, 0.4))
-    body_pos: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.2))
-    body_ori: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.3))
-    body_lin_vel: RewardTerm = field(default_factory=lambda: RewardTerm(1.0, 0.5))
-    body_ang_vel: RewardTerm = field(default_factory=lambda: RewardTerm(1.25, 2.09))
-    action_rate: RewardTerm = field(default_factory=lambda: RewardTerm(-0.08))
-    undesired_contacts: RewardTerm = field(default_factory=lambda: RewardTerm(-0.5))
+    anchor_pos: RewardTerm = _reward(R.anchor_pos, 0.7, sigma=0.3)
+    anchor_ori: RewardTerm = _reward(R.anchor_ori, 0.7, sigma=0.4)
+    body_pos: RewardTerm = _reward(R.body_pos, 1.0, sigma=0.2)
+    body_ori: RewardTerm = _reward(R.body_ori, 1.0, sigma=0.3)
+    body_lin_vel: RewardTerm = _reward(R.body_lin_vel, 1.0, sigma=0.5)
+    body_ang_vel: RewardTerm = _reward(R.body_ang_vel, 1.25, sigma=2.09)
+    action_rate: RewardTerm = _reward(R.action_rate, -0.08, "regularisation")
+    undesired_contacts: RewardTerm = _reward(R.undesired_contacts, -0.5, "regularisation", threshold=1.0)  # N
     # HybridMimic terms (only for the hybrid variants); contact_state / torque_limit are
     # penalties written as -sum(...) in the paper, hence positive weights.
-    grf: RewardTerm = field(default_factory=lambda: RewardTerm(0.15, 100.0))
-    contact_state: RewardTerm = field(default_factory=lambda: RewardTerm(0.5))
-    torque_limit: RewardTerm = field(default_factory=lambda: RewardTerm(0.1))
-    centroidal_acc_lin: RewardTerm = field(default_factory=lambda: RewardTerm(0.1, 6.0))
-    centroidal_acc_ang: RewardTerm = field(default_factory=lambda: RewardTerm(0.1, 12.0))
+    grf: RewardTerm = _reward(R.grf, 0.15, "hybrid", sigma=100.0)
+    contact_state: RewardTerm = _reward(R.contact_state, 0.5, "hybrid")
+    torque_limit: RewardTerm = _reward(R.torque_limit, 0.1, "hybrid", soft_ratio=0.9)  # the paper's alpha
+    centroidal_acc_lin: RewardTerm = _reward(R.centroidal_acc_lin, 0.1, "hybrid", sigma=6.0)
+    centroidal_acc_ang: RewardTerm = _reward(R.centroidal_acc_ang, 0.1, "hybrid", sigma=12.0)
     tracked_bodies: tuple[str, ...] = TRACKED_BODIES
     undesired_contact_bodies: tuple[str, ...] = C.UNDESIRED_CONTACT_BODIES
-    undesired_contact_threshold: float = 1.0  # N (BeyondMimic)
-    contact_force_threshold: float = 20.0  # N: foot "in contact" for w_sim (paper Sec. III-B)
+    # w_sim of the contact-state reward (and the viewer's contact trace): a foot is "in contact" above
+    # this normal force; the paper names no value (ours)
+    contact_force_threshold: float = 20.0  # N
     contact_logit: float = 5.0  # w_sim = +c / -c (ours: sigmoid(+-5) = 0.993 / 0.007)
-    torque_soft_ratio: float = 0.9  # alpha of the torque-limit reward
     scale_by_dt: bool = True
 
+    def active(self, hybrid: bool) -> dict[str, RewardTerm]:
+        """The terms a variant computes: nonzero weight, the ``"hybrid"`` group only if ``hybrid``."""
+        return {k: t for k, t in terms_of(self, RewardTerm).items()
+                if t.weight != 0.0 and (hybrid or t.group != "hybrid")}  # fmt: skip
 
-# BeyondMimic's six tracking terms, then its two regularisation terms (Table II).
-TRACKING_TERMS: tuple[str, ...] = (
-    "anchor_pos",
-    "anchor_ori",
-    "body_pos",
-    "body_ori",
-    "body_lin_vel",
-    "body_ang_vel",
-)
-BEYONDMIMIC_TERMS: tuple[str, ...] = TRACKING_TERMS + ("action_rate", "undesired_contacts")
-HYBRID_TERMS: tuple[str, ...] = (
-    "grf",
-    "contact_state",
-    "torque_limit",
-    "centroidal_acc_lin",
-    "centroidal_acc_ang",
-)
+    def names(self, group: str) -> tuple[str, ...]:
+        """Names of the terms of a group, in declaration order."""
+        return tuple(k for k, t in terms_of(self, RewardTerm).items() if t.group == group)
+
+
+@dataclass
+class PolicyObsCfg:
+    """Actor frame (Table I, baseline observation) with Table III's uniform noise half-widths."""
+
+    q_ref: ObsTerm = _obs(O.q_ref, C.NUM_JOINTS)
+    qd_ref: ObsTerm = _obs(O.qd_ref, C.NUM_JOINTS)
+    base_lin_vel_b: ObsTerm = _obs(O.base_lin_vel_b, 3, noise=0.5)  # m/s
+    base_ang_vel_b: ObsTerm = _obs(O.base_ang_vel_b, 3, noise=0.2)  # rad/s
+    q: ObsTerm = _obs(O.q, C.NUM_JOINTS, noise=0.02)  # rad
+    qd: ObsTerm = _obs(O.qd, C.NUM_JOINTS, noise=0.5)  # rad/s
+
+
+@dataclass
+class CriticObsCfg:
+    """Privileged critic terms (Table I), current step."""
+
+    p_ref: ObsTerm = _obs(O.p_ref, 3)
+    p: ObsTerm = _obs(O.p, 3)
+    R_ref: ObsTerm = _obs(O.R_ref, 6)
+    R: ObsTerm = _obs(O.R, 6)
 
 
 @dataclass
 class ObservationsCfg:
-    """Table I (actor: baseline, critic: privileged) and Table III's observation noise."""
+    """Table I (actor: baseline, critic: privileged), the actor's history and Table III's noise."""
 
     history: int = 4
     noise: bool = True
-    noise_base_lin_vel: float = 0.5  # m/s, U(-a, a)
-    noise_base_ang_vel: float = 0.2  # rad/s
-    noise_joint_pos: float = 0.02  # rad
-    noise_joint_vel: float = 0.5  # rad/s
+    policy: PolicyObsCfg = field(default_factory=PolicyObsCfg)
+    critic: CriticObsCfg = field(default_factory=CriticObsCfg)
 
 
 @dataclass
@@ -144,12 +163,12 @@ class ControllerCfg:
 
 @dataclass
 class TerminationsCfg:
-    """BeyondMimic's early terminations + time-out + physics failure."""
+    """BeyondMimic's early terminations (one entry each) + time-out + physics failure."""
 
     enabled: bool = True
-    anchor_height: float = 0.25  # |z - z_ref| of the anchor (m)
-    anchor_ori: float = 0.8  # |g_b,z - g_ref,z| of projected gravity
-    ee_height: float = 0.25  # |z - z_ref| of any foot/hand (m)
+    anchor_height: TerminationTerm = _termination(T.anchor_height_term, threshold=0.25)  # |z - z_ref| (m)
+    anchor_ori: TerminationTerm = _termination(T.anchor_ori_term, threshold=0.8)  # |g_b,z - g_ref,z|
+    ee_height: TerminationTerm = _termination(T.ee_height_term, threshold=0.25)  # any foot/hand (m)
     ee_bodies: tuple[str, ...] = C.END_EFFECTOR_BODIES
     max_episode_s: float = 10.0  # Table IV
     max_abs_qvel: float = 1e3  # a world whose |qvel| exceeds this has exploded
@@ -284,3 +303,7 @@ class MimicEnvCfg:
     @property
     def uses_fcs(self) -> bool:
         return self.variant_spec.fixed_contact_schedule
+
+
+# BeyondMimic's six tracking terms (the training progress line's "tracking" is their per-step sum).
+TRACKING_TERMS: tuple[str, ...] = RewardsCfg().names("tracking")

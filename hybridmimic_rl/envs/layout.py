@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from robots.t1 import constants as C
 
-from . import observations as O
 from .actions import action_slices, action_terms
+from .terms import obs_dim, obs_slices
 
 
 def env_layout(env) -> dict:
@@ -21,7 +21,8 @@ def env_layout(env) -> dict:
         actions["xdot_cmd"].update(scale=s.xdot_scale.tolist(), offset=0.0, frame="base_heading")
         if "w" in actions:
             actions["w"].update(scale=s.w_scale, offset=s.w_offset)
-    pol = O.term_slices(O.POLICY_TERMS)
+    oc = env.cfg.observations
+    pol = obs_slices(oc.policy)
     return {
         "variant": env.variant,
         "num_actions": env.num_actions,
@@ -48,11 +49,11 @@ def env_layout(env) -> dict:
             "policy": {
                 "history": env.cfg.observations.history,
                 "order": "oldest_first",
-                "frame_dim": O.POLICY_FRAME_DIM,
+                "frame_dim": obs_dim(oc.policy),
                 "frame": {k: [v.start, v.stop] for k, v in pol.items()},
                 "joint_pos_relative_to_default": True,
             },
-            "critic": {k: [v.start, v.stop] for k, v in O.term_slices(O.CRITIC_TERMS).items()},
+            "critic": {k: [v.start, v.stop] for k, v in obs_slices(oc.critic).items()},
         },
         "policy_dt": env.dt,
         "physics_dt": env.cfg.physics_dt,

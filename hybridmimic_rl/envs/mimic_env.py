@@ -38,11 +38,10 @@ from . import rewards as R
 from . import terminations as T
 from .actions import ActionScales, action_dim, check_actions, process_actions
 from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
-from .config import BEYONDMIMIC_TERMS, HYBRID_TERMS, MimicEnvCfg
+from .config import MimicEnvCfg
 from .layout import env_layout
 from .step_graph import StepGraph
-
-TERMINATIONS = ("anchor_height", "anchor_ori", "ee_height", "physics_failure", "time_out")
+from .terms import TerminationTerm, obs_dim, terms_of
 
 
 def _controller_view(part: str, name: str) -> property:
@@ -102,8 +101,10 @@ class MimicEnv(VecEnv):
             cc.warp_block_dim,
         )  # fmt: skip
         self.sim.set_substep_hook(self.controller)
-        self.reward_names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if cfg.is_hybrid else ())
-        self.reward_names = tuple(k for k in self.reward_names if getattr(cfg.rewards, k).weight != 0.0)
+        self.reward_terms_active = cfg.rewards.active(cfg.is_hybrid)  # {name: RewardTerm} of this variant
+        self.reward_names = tuple(self.reward_terms_active)
+        self.termination_entries = terms_of(cfg.terminations, TerminationTerm)  # BeyondMimic's early ones
+        self.termination_names = (*self.termination_entries, "physics_failure", "time_out")
 
         self._episode_length = torch.zeros(N, dtype=torch.long, device=dev)
         self.phase_s = torch.zeros(N, **f32)
@@ -120,8 +121,8 @@ class MimicEnv(VecEnv):
         self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
         self._backend_failed = torch.zeros(N, dtype=torch.bool, device=dev)  # graph mode: next step fails
         self.ref_contact = torch.zeros(N, 2, **f32)  # reference contact labels at the current phase
-        self.history = O.History(N, cfg.observations.history, O.POLICY_FRAME_DIM, dev)
-        self.noise_half_width = O.noise_scale(cfg.observations, dev)
+        self.history = O.History(N, cfg.observations.history, obs_dim(cfg.observations.policy), dev)
+        self.noise_half_width = O.noise_half_width(cfg.observations.policy, dev)
         self.env_origin = torch.zeros(N, 3, **f32)
 
         if cfg.events.enabled:  # startup events (Table III): CoM offset, foot friction
@@ -206,7 +207,9 @@ class MimicEnv(VecEnv):
         time_outs = T.time_out(
             self.episode_length_buf, self.max_episode_length, self.phase_s, self.motion.duration, self.dt
         )
-        early = term["anchor_height"] | term["anchor_ori"] | term["ee_height"] | failed
+        early = failed.clone()
+        for name in self.termination_entries:
+            early |= term[name]
         time_outs = time_outs & ~early
         dones = early | time_outs
 
@@ -271,7 +274,7 @@ class MimicEnv(VecEnv):
         """[#done, sum over done envs of each episode reward sum, #done per termination]: one
         fixed-shape device vector (the episode logs of ``step``) built without a host sync."""
         d = dones.float()
-        ended = torch.stack([term[k] for k in TERMINATIONS]) & dones  # (5, N)
+        ended = torch.stack([term[k] for k in self.termination_names]) & dones  # (K, N)
         return torch.cat([d.sum().view(1), self.episode_sums @ d, ended.float().sum(1)])
 
     def _episode_log(self, stats: torch.Tensor) -> dict[str, float]:
@@ -285,12 +288,12 @@ class MimicEnv(VecEnv):
         nr = len(self.reward_names)
         out = {f"Episode_Reward/{k}": v[1 + i] / n / self.cfg.terminations.max_episode_s
                for i, k in enumerate(self.reward_names)}  # fmt: skip
-        out.update({f"Episode_Termination/{k}": v[1 + nr + i] for i, k in enumerate(TERMINATIONS)})
+        out.update({f"Episode_Termination/{k}": v[1 + nr + i] for i, k in enumerate(self.termination_names)})
         return out
 
     def reward_terms(self, scale: float = 1.0) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Weighted reward terms of the current state (times ``scale``; ``step`` uses the dt)."""
-        return R.compute_rewards(self, self.reward_names, scale)
+        return R.compute_rewards(self, self.reward_terms_active, scale)
 
     def refresh_reference(self) -> None:
         """Recompute the reference at the current phases (after an external ``sim.reset``)."""
@@ -300,20 +303,9 @@ class MimicEnv(VecEnv):
         """Early-termination flags of the current state (all False when disabled)."""
         if failed is None:
             failed = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        tc, s, ref = self.cfg.terminations, self.sim, self.ref
-        if not tc.enabled:
-            z = torch.zeros_like(failed)
-            return {"anchor_height": z, "anchor_ori": z, "ee_height": z}
-        return {
-            "anchor_height": T.anchor_height(ref.body_pos_w[:, 0], s.body_pos_w[:, 0], tc.anchor_height)
-            & ~failed,
-            "anchor_ori": T.anchor_orientation(ref.body_quat_w[:, 0], s.body_quat_w[:, 0], tc.anchor_ori)
-            & ~failed,
-            "ee_height": T.ee_height(
-                ref.body_pos_w[:, self.ee_ids], s.body_pos_w[:, self.ee_ids], tc.ee_height
-            )
-            & ~failed,
-        }
+        if not self.cfg.terminations.enabled:
+            return {name: torch.zeros_like(failed) for name in self.termination_entries}
+        return {name: t.func(self, **t.params) & ~failed for name, t in self.termination_entries.items()}
 
     def _reset_masked(self, done: torch.Tensor, pushes: bool) -> None:
         """Reset the envs where ``done (N,)`` is True, then (``pushes``) push those due, with fixed
@@ -358,27 +350,16 @@ class MimicEnv(VecEnv):
                               qvel.clone() if qvel is self.sim.qvel else qvel)  # fmt: skip
         if any_done:
             self._update_reference()
-            frame = O.policy_frame(
-                self.ref.joint_pos, self.ref.joint_vel, self.sim.qpos, self.sim.qvel, self.default_joint_pos
-            )
-            self.history.fill_masked(done, frame)
+            self.history.fill_masked(done, O.frame(self, self.cfg.observations.policy))
 
     def _compute_obs(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(policy, critic) observations; ``policy`` is a view of the history buffer."""
-        frame = O.policy_frame(
-            self.ref.joint_pos, self.ref.joint_vel, self.sim.qpos, self.sim.qvel, self.default_joint_pos
-        )
-        if self.cfg.observations.noise and self.cfg.events.enabled:
+        oc = self.cfg.observations
+        frame = O.frame(self, oc.policy)
+        if oc.noise and self.cfg.events.enabled:
             frame = O.add_uniform_noise(frame, self.noise_half_width, self.gen)
         self.history.push(frame)
-        critic = O.critic_obs(
-            self.ref.body_pos_w[:, 0],
-            self.ref.body_quat_w[:, 0],
-            self.sim.body_pos_w[:, 0],
-            self.sim.body_quat_w[:, 0],
-            self.env_origin,
-        )
-        return self.history.flat(), critic
+        return self.history.flat(), O.frame(self, oc.critic)
 
     # ------------------------------------------------------------------ viewer / exporter
     F_star = _controller_view("out", "F_star")

@@ -1,4 +1,6 @@
-"""Observation terms (paper Table I), noise (Table III) and the 4-step history.
+"""Observation terms (paper Table I), each a small function ``(env) -> Tensor (N, dim)``; the
+entries that name them (with their sizes and Table III noise) are the fields of
+``PolicyObsCfg`` / ``CriticObsCfg`` (``config.py``), in frame order.
 
 Actor group ``"policy"`` (one frame = the baseline observation, ``4 n + 6 = 98`` values)::
 
@@ -22,83 +24,82 @@ from __future__ import annotations
 
 import torch
 
-from robots.t1 import constants as C
-
-from .config import ObservationsCfg
 from .math_utils import quat_apply_inverse, rot6d
+from .terms import ObsTerm, terms_of
 
-n = C.NUM_JOINTS
-POLICY_TERMS: tuple[tuple[str, int], ...] = (
-    ("q_ref", n),
-    ("qd_ref", n),
-    ("base_lin_vel_b", 3),
-    ("base_ang_vel_b", 3),
-    ("q", n),
-    ("qd", n),
-)
-CRITIC_TERMS: tuple[tuple[str, int], ...] = (("p_ref", 3), ("p", 3), ("R_ref", 6), ("R", 6))
-POLICY_FRAME_DIM = sum(d for _, d in POLICY_TERMS)
-CRITIC_DIM = sum(d for _, d in CRITIC_TERMS)
+# ---------------------------------------------------------------- actor terms (Table I, baseline)
 
 
-def term_slices(terms: tuple[tuple[str, int], ...]) -> dict[str, slice]:
-    out, i = {}, 0
-    for name, d in terms:
-        out[name] = slice(i, i + d)
-        i += d
-    return out
+def q_ref(env) -> torch.Tensor:
+    """Reference joint positions relative to the default pose."""
+    return env.ref.joint_pos - env.default_joint_pos
 
 
-def base_velocities_b(qpos: torch.Tensor, qvel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Trunk linear / angular velocity in the trunk frame from MuJoCo's free joint
-    (``qvel[:, :3]`` world-frame linear, ``qvel[:, 3:6]`` body-frame angular)."""
-    return quat_apply_inverse(qpos[:, 3:7], qvel[:, :3]), qvel[:, 3:6]
+def qd_ref(env) -> torch.Tensor:
+    """Reference joint velocities."""
+    return env.ref.joint_vel
 
 
-def policy_frame(
-    ref_joint_pos: torch.Tensor,
-    ref_joint_vel: torch.Tensor,
-    qpos: torch.Tensor,
-    qvel: torch.Tensor,
-    default_joint_pos: torch.Tensor,
-) -> torch.Tensor:
-    """One noise-free actor frame (Table I, baseline observation)."""
-    v_b, w_b = base_velocities_b(qpos, qvel)
-    return torch.cat(
-        [
-            ref_joint_pos - default_joint_pos,
-            ref_joint_vel,
-            v_b,
-            w_b,
-            qpos[:, 7:] - default_joint_pos,
-            qvel[:, 6:],
-        ],
-        dim=-1,
-    )
+def base_lin_vel_b(env) -> torch.Tensor:
+    """Trunk linear velocity in the trunk frame (MuJoCo's free joint: ``qvel[:, :3]`` is world-frame)."""
+    return quat_apply_inverse(env.sim.qpos[:, 3:7], env.sim.qvel[:, :3])
 
 
-def noise_scale(cfg: ObservationsCfg, device: torch.device) -> torch.Tensor:
-    """Per-entry uniform noise half-width of an actor frame (Table III), zeros for reference terms."""
-    parts = [
-        torch.zeros(2 * n),
-        torch.full((3,), cfg.noise_base_lin_vel),
-        torch.full((3,), cfg.noise_base_ang_vel),
-        torch.full((n,), cfg.noise_joint_pos),
-        torch.full((n,), cfg.noise_joint_vel),
-    ]
-    return torch.cat(parts).to(device)
+def base_ang_vel_b(env) -> torch.Tensor:
+    """Trunk angular velocity in the trunk frame (the free joint's ``qvel[:, 3:6]``)."""
+    return env.sim.qvel[:, 3:6]
+
+
+def q(env) -> torch.Tensor:
+    """Joint positions relative to the default pose."""
+    return env.sim.qpos[:, 7:] - env.default_joint_pos
+
+
+def qd(env) -> torch.Tensor:
+    """Joint velocities."""
+    return env.sim.qvel[:, 6:]
+
+
+# ---------------------------------------------------------------- critic terms (Table I, privileged)
+
+
+def p_ref(env) -> torch.Tensor:
+    """Reference anchor position relative to the env origin."""
+    return env.ref.body_pos_w[:, 0] - env.env_origin
+
+
+def p(env) -> torch.Tensor:
+    """Anchor position relative to the env origin."""
+    return env.sim.body_pos_w[:, 0] - env.env_origin
+
+
+def R_ref(env) -> torch.Tensor:
+    """Reference anchor orientation, first two rotation-matrix columns."""
+    return rot6d(env.ref.body_quat_w[:, 0])
+
+
+def R(env) -> torch.Tensor:
+    """Anchor orientation, first two rotation-matrix columns."""
+    return rot6d(env.sim.body_quat_w[:, 0])
+
+
+# ---------------------------------------------------------------- groups
+
+
+def frame(env, section) -> torch.Tensor:
+    """One noise-free frame of an observation group: its terms concatenated in order."""
+    return torch.cat([t.func(env) for t in terms_of(section, ObsTerm).values()], dim=-1)
+
+
+def noise_half_width(section, device: torch.device) -> torch.Tensor:
+    """Per-entry uniform noise half-width of one frame of a group (Table III; 0 where none)."""
+    widths = [torch.full((t.dim,), float(t.noise)) for t in terms_of(section, ObsTerm).values()]
+    return torch.cat(widths).to(device)
 
 
 def add_uniform_noise(x: torch.Tensor, half_width: torch.Tensor, gen: torch.Generator | None) -> torch.Tensor:
     u = torch.rand(x.shape, device=x.device, generator=gen) * 2.0 - 1.0
     return x + u * half_width
-
-
-def critic_obs(
-    ref_pos: torch.Tensor, ref_quat: torch.Tensor, pos: torch.Tensor, quat: torch.Tensor, origin: torch.Tensor
-) -> torch.Tensor:
-    """Privileged critic terms (Table I): base positions (relative to the env origin), 6-D rotations."""
-    return torch.cat([ref_pos - origin, pos - origin, rot6d(ref_quat), rot6d(quat)], dim=-1)
 
 
 class History:

@@ -1,4 +1,5 @@
-"""Reward terms (paper Table II), each a small pure function ``(env, term) -> Tensor (N,)``.
+"""Reward terms (paper Table II), each a small function ``(env, **params) -> Tensor (N,)``; the
+entries that name them, with weights and parameters, are ``RewardsCfg``'s fields (``config.py``).
 
 Tracking terms are BeyondMimic's (Liao et al. 2025): ``r = exp(-eps / sigma^2)`` with ``eps`` a
 squared error (Table II's caption writes ``e^{eps/sigma^2}``; the intended sign is negative).
@@ -15,11 +16,8 @@ state ``w (N,2)`` and ``xddot_sim (N,6)``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 
-from .config import RewardTerm
 from .math_utils import quat_error_magnitude
 
 # ---------------------------------------------------------------- pure tensor functions
@@ -60,109 +58,94 @@ def grf_reward(f_sim: torch.Tensor, f_star: torch.Tensor, sigma: float) -> torch
 # ---------------------------------------------------------------- env terms
 
 
-def anchor_pos(env, term: RewardTerm) -> torch.Tensor:
+def anchor_pos(env, sigma: float) -> torch.Tensor:
     """Global anchor position: ``exp(-||p_ref - p||^2 / sigma^2)`` (Table II, BeyondMimic)."""
-    return exp_kernel(pos_error_sq(env.ref.body_pos_w[:, 0], env.sim.body_pos_w[:, 0]), term.sigma)
+    return exp_kernel(pos_error_sq(env.ref.body_pos_w[:, 0], env.sim.body_pos_w[:, 0]), sigma)
 
 
-def anchor_ori(env, term: RewardTerm) -> torch.Tensor:
+def anchor_ori(env, sigma: float) -> torch.Tensor:
     """Global anchor orientation: ``exp(-angle(R_ref, R)^2 / sigma^2)`` (Table II, BeyondMimic)."""
     ang = quat_error_magnitude(env.ref.body_quat_w[:, 0], env.sim.body_quat_w[:, 0])
-    return exp_kernel(ang.square(), term.sigma)
+    return exp_kernel(ang.square(), sigma)
 
 
-def body_pos(env, term: RewardTerm) -> torch.Tensor:
+def body_pos(env, sigma: float) -> torch.Tensor:
     """Body position relative to the anchor, mean over tracked bodies (Table II, BeyondMimic)."""
     ids = env.tracked_ids
     err = pos_error_sq(env.ref_body_pos_rel[:, ids], env.sim.body_pos_w[:, ids])
-    return exp_kernel(err.mean(-1), term.sigma)
+    return exp_kernel(err.mean(-1), sigma)
 
 
-def body_ori(env, term: RewardTerm) -> torch.Tensor:
+def body_ori(env, sigma: float) -> torch.Tensor:
     """Body orientation relative to the anchor heading, mean squared angle (Table II)."""
     ids = env.tracked_ids
     ang = quat_error_magnitude(env.ref_body_quat_rel[:, ids], env.sim.body_quat_w[:, ids])
-    return exp_kernel(ang.square().mean(-1), term.sigma)
+    return exp_kernel(ang.square().mean(-1), sigma)
 
 
-def body_lin_vel(env, term: RewardTerm) -> torch.Tensor:
+def body_lin_vel(env, sigma: float) -> torch.Tensor:
     """Body linear velocity (world frame), mean over tracked bodies (Table II, BeyondMimic)."""
     ids = env.tracked_ids
     err = pos_error_sq(env.ref.body_lin_vel_w[:, ids], env.sim.body_lin_vel_w[:, ids])
-    return exp_kernel(err.mean(-1), term.sigma)
+    return exp_kernel(err.mean(-1), sigma)
 
 
-def body_ang_vel(env, term: RewardTerm) -> torch.Tensor:
+def body_ang_vel(env, sigma: float) -> torch.Tensor:
     """Body angular velocity (world frame), mean over tracked bodies (Table II, BeyondMimic)."""
     ids = env.tracked_ids
     err = pos_error_sq(env.ref.body_ang_vel_w[:, ids], env.sim.body_ang_vel_w[:, ids])
-    return exp_kernel(err.mean(-1), term.sigma)
+    return exp_kernel(err.mean(-1), sigma)
 
 
-def action_rate(env, term: RewardTerm) -> torch.Tensor:
+def action_rate(env) -> torch.Tensor:
     """L2 action rate ``||a_t - a_{t-1}||^2`` (Table II regularisation; negative weight)."""
     return torch.sum(torch.square(env.action - env.prev_action), dim=-1)
 
 
-def undesired_contacts(env, term: RewardTerm) -> torch.Tensor:
-    """Number of non-foot bodies touching the ground above the threshold (negative weight)."""
+def undesired_contacts(env, threshold: float) -> torch.Tensor:
+    """Number of non-foot bodies (``RewardsCfg.undesired_contact_bodies``) touching the ground with
+    more than ``threshold`` N (negative weight)."""
     force = env.sim.body_contact_force[:, env.undesired_ids]
-    return (force > env.cfg.rewards.undesired_contact_threshold).float().sum(-1)
+    return (force > threshold).float().sum(-1)
 
 
-def grf(env, term: RewardTerm) -> torch.Tensor:
+def grf(env, sigma: float) -> torch.Tensor:
     """GRF reward (Sec. III-B): ``F_sim`` = simulator foot wrench, ``F*`` = the QP's (last substep)."""
-    return grf_reward(env.sim.foot_wrench, env.F_star, term.sigma)
+    return grf_reward(env.sim.foot_wrench, env.F_star, sigma)
 
 
-def contact_state(env, term: RewardTerm) -> torch.Tensor:
-    """Contact state reward (Sec. III-B); ``w_sim = +-c`` from the foot normal force > 20 N."""
+def contact_state(env) -> torch.Tensor:
+    """Contact state reward (Sec. III-B); ``w_sim = +-c`` from the foot normal force above the
+    threshold (``RewardsCfg.contact_force_threshold`` / ``contact_logit``: ours, shared with the
+    viewer)."""
     rc = env.cfg.rewards
     w_sim = contact_logits(env.sim.foot_normal_force, rc.contact_force_threshold, rc.contact_logit)
     return contact_state_penalty(env.w, w_sim)
 
 
-def torque_limit(env, term: RewardTerm) -> torch.Tensor:
-    """Torque limit reward (Sec. III-B) on the controller's unclipped ``u_FF`` (last substep)."""
-    return torque_limit_penalty(env.u_ff_raw, env.tau_limit, env.cfg.rewards.torque_soft_ratio)
+def torque_limit(env, soft_ratio: float) -> torch.Tensor:
+    """Torque limit reward (Sec. III-B) on the controller's unclipped ``u_FF`` (last substep);
+    ``soft_ratio`` is the paper's alpha."""
+    return torque_limit_penalty(env.u_ff_raw, env.tau_limit, soft_ratio)
 
 
-def centroidal_acc_lin(env, term: RewardTerm) -> torch.Tensor:
+def centroidal_acc_lin(env, sigma: float) -> torch.Tensor:
     """Centroidal acceleration (lin), ``exp(-||xdd_cmd - xdd_sim||^2 / sigma^2)`` (Sec. III-B)."""
-    return exp_kernel(pos_error_sq(env.xddot_cmd[:, :3], env.xddot_sim[:, :3]), term.sigma)
+    return exp_kernel(pos_error_sq(env.xddot_cmd[:, :3], env.xddot_sim[:, :3]), sigma)
 
 
-def centroidal_acc_ang(env, term: RewardTerm) -> torch.Tensor:
+def centroidal_acc_ang(env, sigma: float) -> torch.Tensor:
     """Centroidal acceleration (ang), as ``centroidal_acc_lin`` on the angular rows."""
-    return exp_kernel(pos_error_sq(env.xddot_cmd[:, 3:], env.xddot_sim[:, 3:]), term.sigma)
+    return exp_kernel(pos_error_sq(env.xddot_cmd[:, 3:], env.xddot_sim[:, 3:]), sigma)
 
 
-REWARD_FUNCS: dict[str, Callable] = {
-    "anchor_pos": anchor_pos,
-    "anchor_ori": anchor_ori,
-    "body_pos": body_pos,
-    "body_ori": body_ori,
-    "body_lin_vel": body_lin_vel,
-    "body_ang_vel": body_ang_vel,
-    "action_rate": action_rate,
-    "undesired_contacts": undesired_contacts,
-    "grf": grf,
-    "contact_state": contact_state,
-    "torque_limit": torque_limit,
-    "centroidal_acc_lin": centroidal_acc_lin,
-    "centroidal_acc_ang": centroidal_acc_ang,
-}
-
-
-def compute_rewards(
-    env, names: tuple[str, ...], scale: float
-) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Weighted sum of the named terms (each times ``scale``, the policy dt or 1); also per term."""
+def compute_rewards(env, terms: dict, scale: float) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Weighted sum of the ``{name: RewardTerm}`` entries (each times ``scale``, the policy dt or 1);
+    also each weighted term."""
     total = torch.zeros(env.num_envs, device=env.device)
-    terms: dict[str, torch.Tensor] = {}
-    for name in names:
-        term: RewardTerm = getattr(env.cfg.rewards, name)
-        value = REWARD_FUNCS[name](env, term) * (term.weight * scale)
-        terms[name] = value
+    out: dict[str, torch.Tensor] = {}
+    for name, term in terms.items():
+        value = term.func(env, **term.params) * (term.weight * scale)
+        out[name] = value
         total += value
-    return total, terms
+    return total, out

@@ -1,6 +1,8 @@
 """Termination terms: BeyondMimic's early terminations, time-out, physics failure.
 
-Each is a pure function of tensors returning a bool ``(N,)``. Early terminations (BeyondMimic):
+Each is a pure function of tensors returning a bool ``(N,)``; the early terminations also have an
+env term ``(env, threshold) -> (N,)`` that ``TerminationsCfg``'s entries name. Early terminations
+(BeyondMimic):
 
 * anchor height: ``|z_anchor - z_anchor,ref| > 0.25`` m
 * anchor orientation: ``|g_z - g_z,ref| > 0.8`` with ``g`` the gravity direction projected into
@@ -50,3 +52,23 @@ def time_out(
 ) -> torch.Tensor:
     """Episode limit reached, or the next phase would run past the clip's last frame."""
     return (episode_length >= max_episode_length) | (phase_s + 0.5 * dt > clip_duration)
+
+
+# ---------------------------------------------------------------- env terms (TerminationsCfg entries)
+
+
+def anchor_height_term(env, threshold: float) -> torch.Tensor:
+    """The anchor (trunk) is more than ``threshold`` m above or below the reference anchor."""
+    return anchor_height(env.ref.body_pos_w[:, 0], env.sim.body_pos_w[:, 0], threshold)
+
+
+def anchor_ori_term(env, threshold: float) -> torch.Tensor:
+    """The anchor's projected gravity z differs from the reference's by more than ``threshold``."""
+    return anchor_orientation(env.ref.body_quat_w[:, 0], env.sim.body_quat_w[:, 0], threshold)
+
+
+def ee_height_term(env, threshold: float) -> torch.Tensor:
+    """A foot or hand (``TerminationsCfg.ee_bodies``) is more than ``threshold`` m off its reference
+    height."""
+    ids = env.ee_ids
+    return ee_height(env.ref.body_pos_w[:, ids], env.sim.body_pos_w[:, ids], threshold)

@@ -48,8 +48,7 @@ def deploy_metadata(ckpt: dict) -> dict:
     env_layout = infos.get("env_layout") or {}  # MimicEnv.layout() at training time: the source of truth
     kp = env_layout.get("K_P", (C.KP_HYBRID if hybrid else C.KP_BEYONDMIMIC).tolist())
     kd = env_layout.get("K_D", (C.KD_HYBRID if hybrid else C.KD_BEYONDMIMIC).tolist())
-    from hybridmimic_rl.envs import observations as O
-
+    frame_terms = _frame_terms(env_layout)
     layout = _action_layout(variant)
     meta = {
         "format": META_FORMAT,
@@ -73,8 +72,8 @@ def deploy_metadata(ckpt: dict) -> dict:
             "dim": actor_obs_dim(ckpt),
             "history": int(obs_cfg.get("history", 4)),
             "history_order": "oldest_first",
-            "frame_terms": [[name, int(d)] for name, d in O.POLICY_TERMS],
-            "frame_dim": int(O.POLICY_FRAME_DIM),
+            "frame_terms": frame_terms,
+            "frame_dim": sum(d for _, d in frame_terms),
             "joint_pos_relative_to_default": True,
             "base_velocities_frame": "trunk",
         },
@@ -113,6 +112,18 @@ def deploy_metadata(ckpt: dict) -> dict:
             f"the checkpoint's actor outputs {actor_num_actions(ckpt)}"
         )
     return meta
+
+
+def _frame_terms(env_layout: dict) -> list[list]:
+    """``[[term, size], ...]`` of the actor frame: the training env's layout (its observation
+    config), else the default ``PolicyObsCfg`` (checkpoints written before layouts were stored)."""
+    frame = (env_layout.get("observations") or {}).get("policy", {}).get("frame")
+    if frame:
+        return [[str(k), int(b) - int(a)] for k, (a, b) in frame.items()]
+    from hybridmimic_rl.envs.config import PolicyObsCfg
+    from hybridmimic_rl.envs.terms import ObsTerm, terms_of
+
+    return [[k, int(t.dim)] for k, t in terms_of(PolicyObsCfg(), ObsTerm).items()]
 
 
 def _action_layout(variant: str) -> list[tuple[str, int]]:
