@@ -1,12 +1,19 @@
-"""Helpers shared by the test modules (no test module imports another): independent references
-for the centroidal controller (float64 dense KKT solves, MuJoCo C model terms) and adapters from
-a flat ``{name: array}`` case to the controller's typed inputs."""
+"""Helpers shared by the test modules (no test module imports another; fixtures are in
+``conftest.py``): independent references for the centroidal controller (float64 dense KKT solves,
+MuJoCo C model terms) and adapters from a flat ``{name: array}`` case to its typed inputs; small
+clips and env / runner builders; a toy rsl-rl VecEnv for the runner glue.
+
+``python tests/support.py LOG_DIR ITERS [STEP_SLEEP]`` trains the toy env (the SIGINT test runs it
+in a subprocess)."""
 
 from __future__ import annotations
+
+import sys
 
 import mujoco
 import numpy as np
 import torch
+from tensordict import TensorDict
 
 from hybridmimic_rl.control import (
     CentroidalParams,
@@ -17,7 +24,13 @@ from hybridmimic_rl.control import (
     centroidal_np,
     centroidal_torch,
 )
+from hybridmimic_rl.envs import MimicEnv, MimicEnvCfg
+from hybridmimic_rl.motion import clip_from_trajectory
+from hybridmimic_rl.rl.overrides import to_plain
+from hybridmimic_rl.rl.train_cli import build_setup, run_training
+from robots.t1 import constants as C
 from robots.t1.constants import FOOT_SITES, NUM_JOINTS, T1_XML
+from tasks.agents import ActorCfg, CriticCfg, RunnerCfg
 
 P = CentroidalParams()
 
@@ -126,3 +139,162 @@ def run(case, dtype=torch.float64, params=P, **kw):
 def rel_err(F, ref):
     F = np.asarray(F, dtype=np.float64).reshape(ref.shape)
     return np.linalg.norm(F - ref, axis=-1) / np.linalg.norm(ref, axis=-1)
+
+
+# ---------------------------------------------------------------- clips and envs (mjc backend)
+
+
+def short_clip(frames: int = 16, fps: float = 50.0):
+    """Standing pose walking forward slowly while turning, small sinusoidal arm / hip motion."""
+    t = np.arange(frames) / fps
+    jp = np.tile(C.DEFAULT_JOINT_POS, (frames, 1))
+    for j, amp in (("Left_Shoulder_Pitch", 0.3), ("Right_Shoulder_Pitch", -0.3), ("Waist", 0.2)):
+        jp[:, C.JOINT_NAMES.index(j)] += amp * np.sin(2 * np.pi * t)
+    root = np.stack([0.2 * t, 0 * t, 0 * t + C.DEFAULT_BASE_HEIGHT], -1)
+    yaw = 0.3 * t
+    quat = np.stack([np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)], -1)
+    return clip_from_trajectory(root, quat, jp, fps)
+
+
+def make_env(clip, variant="hybrid", num_envs=2, **kw) -> MimicEnv:
+    cfg = MimicEnvCfg(num_envs=num_envs, variant=variant, backend="mjc")
+    for k, v in kw.items():
+        obj = cfg
+        *path, last = k.split("__")
+        for p in path:
+            obj = getattr(obj, p)
+        setattr(obj, last, v)
+    return MimicEnv(cfg, clip=clip)
+
+
+# ---------------------------------------------------------------- train.py on the real env, tiny sizes
+
+
+TASK = "T1-Walk-Hybrid"
+
+
+def make_sway_clip(path) -> str:
+    """A 3 s standing clip (arms and waist swaying), feet flat: a quick-to-track test reference."""
+    from hybridmimic_rl.motion import clip_from_trajectory, save_clip
+    from robots.t1 import constants as C
+
+    T, fps = 150, 50.0
+    t = np.arange(T) / fps
+    jp = np.tile(C.DEFAULT_JOINT_POS, (T, 1))
+    for j, a in (("Left_Shoulder_Pitch", 0.4), ("Right_Shoulder_Pitch", -0.4), ("Waist", 0.2)):
+        jp[:, C.JOINT_NAMES.index(j)] += a * np.sin(2 * np.pi * 0.5 * t)
+    rp = np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (T, 1))
+    rq = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    save_clip(clip_from_trajectory(rp, rq, jp, fps, meta={"name": "sway"}), path)
+    return str(path)
+
+
+def tiny_args(
+    clip: str, log_root, task: str = TASK, iters: int = 2, extra: tuple[str, ...] = ()
+) -> list[str]:
+    return [
+        f"task={task}",
+        "num_envs=2",
+        "device=cpu",
+        "backend=mjc",
+        f"max_iterations={iters}",
+        f"log_root={log_root}",
+        f"env.command.motion={clip}",
+        "num_steps_per_env=8",
+        "actor.hidden_dims=[32,32]",
+        "critic.hidden_dims=[32,32]",
+        "algorithm.num_mini_batches=2",
+        "algorithm.num_learning_epochs=1",
+        *extra,
+    ]
+
+
+def train_tiny(tmp_path, clip: str, **kw):
+    setup = build_setup(tiny_args(clip, tmp_path / "logs", **kw), cuda=False)
+    return run_training(setup, log_dir=tmp_path / "run")
+
+
+# ---------------------------------------------------------------- a toy VecEnv for the runner glue
+
+
+class PointEnv:
+    num_actions = 2
+    max_episode_length = 50
+
+    def __init__(self, num_envs: int = 4, seed: int = 0, step_sleep: float = 0.0) -> None:
+        self.num_envs = num_envs
+        self.device = "cpu"
+        self.cfg = {"name": "point", "num_envs": num_envs}
+        self.gen = torch.Generator().manual_seed(seed)
+        self.pos = torch.zeros(num_envs, 2)
+        self.vel = torch.zeros(num_envs, 2)
+        self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long)
+        self.step_sleep = step_sleep
+        self._reset(torch.arange(num_envs))
+
+    def _reset(self, ids: torch.Tensor) -> None:
+        self.pos[ids] = torch.rand(len(ids), 2, generator=self.gen) * 2 - 1
+        self.vel[ids] = 0.0
+        self.episode_length_buf[ids] = 0
+
+    def get_observations(self) -> TensorDict:
+        return TensorDict(
+            {"policy": torch.cat([self.pos, self.vel], -1), "critic": self.pos.norm(dim=-1, keepdim=True)},
+            batch_size=[self.num_envs],
+        )
+
+    def step(self, actions: torch.Tensor):
+        if self.step_sleep:
+            import time
+
+            time.sleep(self.step_sleep)
+        self.vel = 0.1 * actions.clamp(-1, 1)
+        self.pos = self.pos + self.vel
+        dist = self.pos.norm(dim=-1)
+        rew = -dist - 0.01 * actions.square().sum(-1)
+        self.episode_length_buf += 1
+        time_outs = self.episode_length_buf >= self.max_episode_length
+        dones = time_outs.clone()
+        extras = {"time_outs": time_outs, "log": {"/reward/dist": torch.exp(-4 * dist**2).mean()}}
+        ids = dones.nonzero().flatten()
+        if len(ids):
+            self._reset(ids)
+        return self.get_observations(), rew, dones.long(), extras
+
+
+def toy_train_cfg(hidden=(16, 16), **alg) -> dict:
+    cfg = RunnerCfg(
+        num_steps_per_env=16,
+        save_interval=1000,
+        actor=ActorCfg(hidden_dims=hidden),
+        critic=CriticCfg(hidden_dims=hidden),
+    )
+    cfg.algorithm.num_mini_batches = 2
+    cfg.algorithm.num_learning_epochs = 2
+    for k, v in alg.items():
+        setattr(cfg.algorithm, k, v)
+    d = to_plain(cfg)
+    return d
+
+
+def make_runner(log_dir, num_envs=4, seed=0, step_sleep=0.0, task_id="Toy-Point-Hybrid", variant="hybrid"):
+    from hybridmimic_rl.rl.runner import HybridRunner
+
+    torch.manual_seed(seed)
+    env = PointEnv(num_envs, seed, step_sleep)
+    return HybridRunner(
+        env,
+        toy_train_cfg(),
+        str(log_dir) if log_dir else None,
+        "cpu",
+        task_id=task_id,
+        variant=variant,
+        env_cfg=env.cfg,
+    )
+
+
+if __name__ == "__main__":  # pragma: no cover
+    r = make_runner(sys.argv[1], step_sleep=float(sys.argv[3]) if len(sys.argv) > 3 else 0.0)
+    print("READY", flush=True)
+    status = r.learn(int(sys.argv[2]))
+    print(f"STATUS {status} {r.last_saved}", flush=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_rl_train import make_sway_clip, train_tiny
+from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.eval.deploy import DeployCfg, decode_action, observation_frame, run_deploy
 from hybridmimic_rl.motion import load_clip

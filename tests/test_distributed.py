@@ -63,7 +63,7 @@ def test_gloo_two_ranks_hold_identical_parameters(tmp_path):
 
 def test_gloo_train_cli_on_hybrid_task(tmp_path):
     """The train.py code path (build_setup + run_training, distributed=true) on MimicEnv, 2 ranks."""
-    from test_rl_train import make_sway_clip
+    from support import make_sway_clip
 
     clip = make_sway_clip(tmp_path / "sway.npz")
     res = _torchrun([str(HERE / "test_distributed.py"), str(tmp_path), "train", clip])
@@ -80,7 +80,7 @@ def test_gloo_train_cli_on_hybrid_task(tmp_path):
 
 
 def _train_worker(out: Path, clip: str) -> None:
-    from test_rl_train import tiny_args
+    from support import tiny_args
 
     from hybridmimic_rl.rl.train_cli import build_setup, run_training
 
@@ -105,7 +105,7 @@ def _train_worker(out: Path, clip: str) -> None:
 
 
 def _worker(out: Path) -> None:
-    from test_rl_toy_env import make_runner
+    from support import make_runner
 
     rank = int(os.environ["RANK"])
     r = make_runner(out / "logs" if rank == 0 else None, num_envs=4, seed=100 + rank)

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from support import make_env
 
 from hybridmimic_rl.envs import VARIANTS, MimicEnv, MimicEnvCfg
 from hybridmimic_rl.envs import events as E
@@ -19,32 +20,9 @@ BEYONDMIMIC_TERMS = (*TRACKING, "action_rate", "undesired_contacts")  # Table II
 HYBRID_TERMS = ("grf", "contact_state", "torque_limit", "centroidal_acc_lin", "centroidal_acc_ang")
 
 
-def short_clip(frames: int = 16, fps: float = 50.0):
-    """Standing pose walking forward slowly while turning, small sinusoidal arm / hip motion."""
-    t = np.arange(frames) / fps
-    jp = np.tile(C.DEFAULT_JOINT_POS, (frames, 1))
-    for j, amp in (("Left_Shoulder_Pitch", 0.3), ("Right_Shoulder_Pitch", -0.3), ("Waist", 0.2)):
-        jp[:, C.JOINT_NAMES.index(j)] += amp * np.sin(2 * np.pi * t)
-    root = np.stack([0.2 * t, 0 * t, 0 * t + C.DEFAULT_BASE_HEIGHT], -1)
-    yaw = 0.3 * t
-    quat = np.stack([np.cos(yaw / 2), 0 * t, 0 * t, np.sin(yaw / 2)], -1)
-    return clip_from_trajectory(root, quat, jp, fps)
-
-
 @pytest.fixture(scope="module")
-def clip():
-    return short_clip()
-
-
-def make_env(clip, variant="hybrid", num_envs=2, **kw) -> MimicEnv:
-    cfg = MimicEnvCfg(num_envs=num_envs, variant=variant, backend="mjc")
-    for k, v in kw.items():
-        obj = cfg
-        *path, last = k.split("__")
-        for p in path:
-            obj = getattr(obj, p)
-        setattr(obj, last, v)
-    return MimicEnv(cfg, clip=clip)
+def clip(walking_clip):
+    return walking_clip
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 import torch
-from test_env_mimic import make_env, short_clip
+from support import make_env, short_clip
 from torch.utils._python_dispatch import TorchDispatchMode
 
 from hybridmimic_rl.envs import MimicEnvCfg

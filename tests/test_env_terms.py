@@ -13,13 +13,13 @@ from scipy.spatial.transform import Rotation
 from hybridmimic_rl.control import ControllerNoise
 from hybridmimic_rl.envs import actions as A
 from hybridmimic_rl.envs import events as E
-from hybridmimic_rl.envs import math_utils as M
 from hybridmimic_rl.envs import observations as O
 from hybridmimic_rl.envs import rewards as R
 from hybridmimic_rl.envs import terminations as T
 from hybridmimic_rl.envs.commands import AdaptiveSampler, RefState, relative_reference_bodies
 from hybridmimic_rl.envs.config import CommandCfg, EventsCfg, MimicEnvCfg, ObservationsCfg
 from hybridmimic_rl.envs.terms import obs_dim, obs_slices
+from hybridmimic_rl.math import quat as M
 from robots.t1 import constants as C
 
 NB, n = len(C.BODY_NAMES), C.NUM_JOINTS

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from hybridmimic_rl.eval.metrics import BaseTrajectory, quat_angle_error, summarize, tracking_metrics
+from hybridmimic_rl.eval.metrics import BaseTrajectory, summarize, tracking_metrics
+from hybridmimic_rl.math.quat_np import quat_error_magnitude
 
 
 def _traj(T: int = 5) -> BaseTrajectory:
@@ -41,7 +42,7 @@ def test_hand_computed_errors() -> None:
 
 def test_quaternion_sign_does_not_matter() -> None:
     q = np.array([[0.9, 0.1, 0.3, -0.2]])
-    assert quat_angle_error(q, -q)[0] == pytest.approx(0.0, abs=1e-6)
+    assert quat_error_magnitude(q, -q)[0] == pytest.approx(0.0, abs=1e-6)
 
 
 def test_bad_input_is_named() -> None:

@@ -9,7 +9,7 @@ import json
 import mujoco
 import numpy as np
 import pytest
-from test_rl_train import make_sway_clip, train_tiny
+from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.eval import sim2sim as S
 from hybridmimic_rl.eval.deploy import DeployCfg, run_deploy

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from test_rl_toy_env import make_runner
+from support import make_runner
 
 from hybridmimic_rl.rl.checkpoint import CheckpointError, check_compatible, load_checkpoint
 
@@ -86,7 +86,7 @@ def test_foreign_task_or_variant_is_rejected(trained, tmp_path):
 
 def test_sigint_saves_complete_checkpoint_and_exits_cleanly(tmp_path):
     proc = subprocess.Popen(
-        [sys.executable, str(HERE / "test_rl_toy_env.py"), str(tmp_path), "100000", "0.01"],
+        [sys.executable, str(HERE / "support.py"), str(tmp_path), "100000", "0.01"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

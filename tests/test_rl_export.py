@@ -9,7 +9,7 @@ import onnx
 import onnxruntime as ort
 import pytest
 import torch
-from test_rl_train import make_sway_clip, train_tiny
+from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.rl.checkpoint import load_checkpoint
 from hybridmimic_rl.rl.export import actor_obs_dim, export_checkpoint, load_metadata, torch_policy

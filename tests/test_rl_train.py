@@ -5,59 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from support import TASK, tiny_args, train_tiny
 
 from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
 from hybridmimic_rl.rl.overrides import OverrideError
 from hybridmimic_rl.rl.train_cli import build_setup, run_training
 from robots.t1 import constants as C
 
-TASK = "T1-Walk-Hybrid"
-
-
-def make_sway_clip(path) -> str:
-    """A 3 s standing clip (arms and waist swaying), feet flat: a quick-to-track test reference."""
-    from hybridmimic_rl.motion import clip_from_trajectory, save_clip
-    from robots.t1 import constants as C
-
-    T, fps = 150, 50.0
-    t = np.arange(T) / fps
-    jp = np.tile(C.DEFAULT_JOINT_POS, (T, 1))
-    for j, a in (("Left_Shoulder_Pitch", 0.4), ("Right_Shoulder_Pitch", -0.4), ("Waist", 0.2)):
-        jp[:, C.JOINT_NAMES.index(j)] += a * np.sin(2 * np.pi * 0.5 * t)
-    rp = np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (T, 1))
-    rq = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
-    save_clip(clip_from_trajectory(rp, rq, jp, fps, meta={"name": "sway"}), path)
-    return str(path)
-
-
-def tiny_args(
-    clip: str, log_root, task: str = TASK, iters: int = 2, extra: tuple[str, ...] = ()
-) -> list[str]:
-    return [
-        f"task={task}",
-        "num_envs=2",
-        "device=cpu",
-        "backend=mjc",
-        f"max_iterations={iters}",
-        f"log_root={log_root}",
-        f"env.command.motion={clip}",
-        "num_steps_per_env=8",
-        "actor.hidden_dims=[32,32]",
-        "critic.hidden_dims=[32,32]",
-        "algorithm.num_mini_batches=2",
-        "algorithm.num_learning_epochs=1",
-        *extra,
-    ]
-
-
-def train_tiny(tmp_path, clip: str, **kw):
-    setup = build_setup(tiny_args(clip, tmp_path / "logs", **kw), cuda=False)
-    return run_training(setup, log_dir=tmp_path / "run")
-
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory) -> str:
-    return make_sway_clip(tmp_path_factory.mktemp("clip") / "sway.npz")
+def clip(sway_clip_path) -> str:
+    return sway_clip_path
 
 
 @pytest.fixture(scope="module")

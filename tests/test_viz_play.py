@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import rerun as rr
-from test_rl_train import make_sway_clip, train_tiny
+from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.rl.checkpoint import CheckpointError
 from hybridmimic_rl.rl.play_cli import main as play_main

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import torch
 
+from hybridmimic_rl.math.quat import quat_apply, yaw_quat
 from robots.t1 import constants as C
 
 from .config import MimicEnvCfg
-from .math_utils import quat_apply, yaw_quat
 from .variants import Variant, get_variant
 
 n = C.NUM_JOINTS

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from hybridmimic_rl.math.quat import normalize, quat_apply, quat_conj, quat_mul, yaw_quat
 from robots.t1 import constants as C
 
 from .config import CommandCfg
-from .math_utils import normalize, quat_apply, quat_conj, quat_mul, yaw_quat
 
 
 @dataclass

@@ -26,11 +26,11 @@ import functools
 import torch
 
 from hybridmimic_rl.control import ControllerNoise
+from hybridmimic_rl.math.quat import normalize, quat_apply_inverse, quat_from_euler_xyz, quat_mul
 from robots.t1 import constants as C
 
 from .commands import RefState
 from .config import EventsCfg
-from .math_utils import normalize, quat_apply_inverse, quat_from_euler_xyz, quat_mul
 
 
 @functools.lru_cache(maxsize=64)

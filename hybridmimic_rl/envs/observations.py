@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import torch
 
-from .math_utils import quat_apply_inverse, rot6d
+from hybridmimic_rl.math.quat import quat_apply_inverse, rot6d
+
 from .terms import ObsTerm, terms_of
 
 # ---------------------------------------------------------------- actor terms (Table I, baseline)

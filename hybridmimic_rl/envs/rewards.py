@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from .math_utils import quat_error_magnitude
+from hybridmimic_rl.math.quat import quat_error_magnitude
 
 # ---------------------------------------------------------------- pure tensor functions
 

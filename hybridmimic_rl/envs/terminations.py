@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from .math_utils import projected_gravity
+from hybridmimic_rl.math.quat import projected_gravity
 
 
 def anchor_height(ref_anchor_pos: torch.Tensor, anchor_pos: torch.Tensor, threshold: float) -> torch.Tensor:

@@ -34,6 +34,7 @@ from hybridmimic_rl.control import (
     pd_torque,
 )
 from hybridmimic_rl.eval.metrics import BaseTrajectory
+from hybridmimic_rl.math.quat_np import quat_apply, quat_apply_inverse, yaw_quat
 from robots.t1.constants import T1_XML
 
 
@@ -53,27 +54,6 @@ class DeployResult:
     logs: dict[str, np.ndarray] = field(default_factory=dict)  # per policy step
     controller_ticks: int = 0
     physics_steps: int = 0
-
-
-# ------------------------------------------------------------------ small numpy helpers (wxyz)
-def quat_rotate_inv(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    R = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    return R.T @ v
-
-
-def yaw_rotation(q: np.ndarray) -> np.ndarray:
-    """3x3 rotation about z by the heading (yaw) of quaternion q."""
-    w, x, y, z = q
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 class ClipSampler:
@@ -123,7 +103,7 @@ def observation_frame(meta: dict, ref: dict, qpos: np.ndarray, qvel: np.ndarray)
     terms = {
         "q_ref": ref["joint_pos"] - q0,
         "qd_ref": ref["joint_vel"],
-        "base_lin_vel_b": quat_rotate_inv(qpos[3:7], qvel[:3]),
+        "base_lin_vel_b": quat_apply_inverse(qpos[3:7], qvel[:3]),
         "base_ang_vel_b": qvel[3:6],
         "q": qpos[7:] - q0,
         "qd": qvel[6:],
@@ -160,8 +140,8 @@ def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact:
         c = meta["controller"]
         res["w"] = np.where(ref_contact > 0.5, c["fcs_w_contact"], c["fcs_w_swing"])
     x = out["raw_xdot_cmd"] * np.array([act["xdot_lin_scale"]] * 3 + [act["xdot_ang_scale"]] * 3)
-    Rz = yaw_rotation(base_quat)
-    res["xdot_cmd"] = np.concatenate([Rz @ x[:3], Rz @ x[3:]])
+    heading = yaw_quat(base_quat)
+    res["xdot_cmd"] = np.concatenate([quat_apply(heading, x[:3]), quat_apply(heading, x[3:])])
     return res
 
 
@@ -172,7 +152,7 @@ def controller_params(meta: dict) -> CentroidalParams:
 
 def initial_state(model: mujoco.MjModel, ref: dict) -> tuple[np.ndarray, np.ndarray]:
     qpos = np.concatenate([ref["base_pos"], ref["base_quat"], ref["joint_pos"]])
-    w_body = quat_rotate_inv(ref["base_quat"], ref["base_ang_vel"])  # MuJoCo: free-joint omega in body frame
+    w_body = quat_apply_inverse(ref["base_quat"], ref["base_ang_vel"])  # MuJoCo: free-joint omega, body frame
     qvel = np.concatenate([ref["base_lin_vel"], w_body, ref["joint_vel"]])
     if qpos.shape != (model.nq,) or qvel.shape != (model.nv,):
         raise ValueError(f"deploy: reference state sizes {qpos.shape}/{qvel.shape} differ from the model's")

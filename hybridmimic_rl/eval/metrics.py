@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import quat_error_magnitude
+
 
 @dataclass(frozen=True)
 class BaseTrajectory:
@@ -35,14 +37,6 @@ class BaseTrajectory:
                 raise ValueError(f"BaseTrajectory.{name}: non-finite value at frame {bad}")
         if T == 0:
             raise ValueError("BaseTrajectory: empty trajectory")
-
-
-def quat_angle_error(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
-    """Angle (rad) of the relative rotation between two quaternion sequences (T,4) wxyz."""
-    q_a = q_a / np.linalg.norm(q_a, axis=-1, keepdims=True)
-    q_b = q_b / np.linalg.norm(q_b, axis=-1, keepdims=True)
-    dot = np.abs(np.sum(q_a * q_b, axis=-1)).clip(0.0, 1.0)
-    return 2.0 * np.arccos(dot)
 
 
 @dataclass(frozen=True)
@@ -70,7 +64,7 @@ def tracking_metrics(train: BaseTrajectory, eval_: BaseTrajectory) -> TrackingMe
         n_train, n_eval = train.pos.shape[0], eval_.pos.shape[0]
         raise ValueError(f"trajectories differ in length: train {n_train}, eval {n_eval}")
     pos_err = np.linalg.norm(eval_.pos - train.pos, axis=-1)
-    ori_err = quat_angle_error(eval_.quat, train.quat)
+    ori_err = quat_error_magnitude(eval_.quat, train.quat)
     vel_err = np.linalg.norm(eval_.lin_vel - train.lin_vel, axis=-1)
     ang_err = np.linalg.norm(eval_.ang_vel - train.ang_vel, axis=-1)
     return TrackingMetrics(

@@ -34,6 +34,7 @@ import numpy as np
 from hybridmimic_rl.eval.metrics import BaseTrajectory, TrackingMetrics, summarize, tracking_metrics
 from hybridmimic_rl.eval.report import COLUMNS as COLUMNS  # re-exported for the CLI's users
 from hybridmimic_rl.eval.report import atomic_write_json, describe_run, markdown_table
+from hybridmimic_rl.math.quat_np import quat_to_matrix
 
 REPORT_FORMAT = "hybridmimic-sim2sim-1"
 
@@ -191,25 +192,11 @@ def train_rollout(
     return base_from_states(states, nq), states[:, 7:nq]
 
 
-def quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(T,4) wxyz → (T,3,3)."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q.T
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
 def base_from_states(states: np.ndarray, nq: int) -> BaseTrajectory:
     """Base trajectory from stacked ``[qpos; qvel]``: world position, quaternion, world linear
     velocity (free-joint qvel[:3]) and world angular velocity (R qvel[3:6]), as the deploy loop."""
     qpos, qvel = states[:, :nq], states[:, nq:]
-    R = quat_to_mat(qpos[:, 3:7])
+    R = quat_to_matrix(qpos[:, 3:7])
     return BaseTrajectory(qpos[:, :3], qpos[:, 3:7], qvel[:, :3], np.einsum("tij,tj->ti", R, qvel[:, 3:6]))
 
 
@@ -251,8 +238,8 @@ def perturbed_mjcf(model_path: str | Path, pert: dict, out_path: Path) -> Path:
 def fall_index(base: BaseTrajectory, ref: BaseTrajectory, height: float, ori: float) -> int | None:
     """First frame violating the anchor-height / anchor-orientation terminations, else None."""
     dz = np.abs(base.pos[:, 2] - ref.pos[:, 2])
-    gz = -quat_to_mat(base.quat)[:, 2, 2]  # z of gravity (0,0,-1) in the trunk frame
-    gz_ref = -quat_to_mat(ref.quat)[:, 2, 2]
+    gz = -quat_to_matrix(base.quat)[:, 2, 2]  # z of gravity (0,0,-1) in the trunk frame
+    gz_ref = -quat_to_matrix(ref.quat)[:, 2, 2]
     bad = (dz > height) | (np.abs(gz - gz_ref) > ori)
     return int(np.argmax(bad)) if bad.any() else None
 

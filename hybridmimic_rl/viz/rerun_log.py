@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from hybridmimic_rl.math.quat_np import quat_to_matrix
 from robots.t1 import constants as C
 
 ROBOT_COLOR = (150, 155, 165, 255)
@@ -106,7 +107,7 @@ def log_body_geoms(rec: rr.RecordingStream, root: str, geoms: list[GeomSpec], co
                 fill_mode="solid",
             )
         elif g.kind == "capsule":  # MuJoCo: centred, half-length size[1]; rerun: starts at the origin
-            R = _rotmat(np.array(g.quat_wxyz))
+            R = quat_to_matrix(np.array(g.quat_wxyz))
             start = np.array(g.pos) - R @ np.array([0.0, 0.0, g.size[1]])
             arch = rr.Capsules3D(
                 lengths=[2 * g.size[1]],
@@ -222,12 +223,6 @@ def log_knees(
             rec.log(f"plots/knee/{f}/u_ff", rr.Scalars(float(u_ff[k])))
         if u_ref is not None:
             rec.log(f"plots/knee/{f}/u_ref", rr.Scalars(float(u_ref[k])))
-
-
-def _rotmat(q: np.ndarray) -> np.ndarray:
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, np.asarray(q, dtype=np.float64))
-    return R.reshape(3, 3)
 
 
 def recorded_entity_paths(rrd: str | Path) -> set[str]:

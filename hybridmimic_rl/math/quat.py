@@ -1,4 +1,5 @@
-"""Batched rotation helpers (torch, quaternions ``wxyz`` as MuJoCo) used by the env terms."""
+"""Batched rotation helpers (torch; quaternions ``wxyz`` as MuJoCo); numpy twins of the same names
+in :mod:`hybridmimic_rl.math.quat_np` (tests check one against the other)."""
 
 from __future__ import annotations
 
