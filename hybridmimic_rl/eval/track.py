@@ -1,0 +1,352 @@
+"""Tracking evaluation of a trained checkpoint in its own task: success rate, errors, time to a fall.
+
+``python -m hybridmimic_rl.eval.track --checkpoint CKPT [--episodes 64] [--device cpu|cuda]
+[--backend mjc|warp] [--gpu CARD] [--env key=value ...] [--out docs/results/<task>.json]``
+
+The checkpoint's training task (its env config as trained: actions, controller, observation
+history, clip, termination thresholds) with the early terminations ON and every randomisation
+OFF: no events (startup / reset / push / controller-input noise), no observation noise, no
+adaptive start sampling. The policy is the deterministic mean action. Two sets of ``--episodes``
+episodes, each batched in one env of ``--episodes`` envs:
+
+* **spread**: start phases ``t0_i = i * duration / episodes`` (i = 0 .. episodes-1), evenly over
+  the clip, as training samples them;
+* **from start**: every episode from phase 0.
+
+An episode runs from its reference state at ``t0`` until the clip's end (``duration - t0``; the
+env's time-out rule: the next phase would pass the last frame) or an early termination (anchor
+height / orientation, end-effector height, physics failure). The env's own episode limit
+(``terminations.max_episode_s``) is moved past the clip's end so that it never ends an episode
+first, and since MimicEnv resets a done env at once, only each env's *first* episode counts.
+Start phases are set by standing in for the env's start sampler (:class:`SpreadStarts`) and
+forcing one reset of all envs (a step with the episode counters at their limit); the env then
+steps eagerly (no captured CUDA graph, which would keep the original sampler).
+
+Reported per set: success rate (episodes that reach the clip's end with no early termination),
+mean body position error over the tracked bodies (m; the body-position reward's error: robot
+bodies against the reference re-anchored to the robot's anchor), anchor position error (m, world)
+and anchor orientation error (rad), all three averaged over every policy step of every episode
+except its last (a done env is already reset when the step returns), and the mean time before a
+fall (s, over the episodes that fell; null if none fell). ``iterations / env_steps /
+train_wall_s`` come from the checkpoint (``iter``, ``tot_timesteps``, ``tot_time``); ``gpu`` from
+``--gpu``, else the ``card`` of a chunk.json or run.json beside the checkpoint
+(:mod:`hybridmimic_rl.rl.chunks`), else null.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import hashlib
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+
+REPORT_FORMAT = "hybridmimic-track-1"
+REQUIRED_FIELDS = (
+    "task",
+    "gpu",
+    "iterations",
+    "env_steps",
+    "train_wall_s",
+    "success_rate",
+    "success_rate_from_start",
+    "body_pos_err_m",
+    "anchor_pos_err_m",
+    "anchor_ori_err_rad",
+)
+# MimicEnvCfg fields that describe the machine of the training run, not the policy's task
+MACHINE_FIELDS = ("num_envs", "backend", "device", "backend_cfg", "cuda_graph", "seed")
+CLIP_END_MARGIN_S = 1.0  # max_episode_s = clip duration + this: the clip's end always comes first
+
+
+class TrackError(ValueError):
+    """Bad input (checkpoint, option, override); the message names it."""
+
+
+class SpreadStarts:
+    """Stands in for MimicEnv's :class:`~hybridmimic_rl.envs.commands.AdaptiveSampler`: every reset
+    draws ``phases`` (one start phase per env, s); no adaptation."""
+
+    def __init__(self, phases: torch.Tensor) -> None:
+        self.phases = phases
+
+    def sample(self, k: int) -> torch.Tensor:
+        if k != self.phases.shape[0]:
+            raise ValueError(f"SpreadStarts holds {self.phases.shape[0]} phases, {k} requested")
+        return self.phases.clone()
+
+    def update(self, *_args: Any) -> None:
+        """Failure statistics are not collected: the start phases are fixed."""
+
+    def entropy(self) -> torch.Tensor:
+        return torch.ones((), device=self.phases.device)
+
+
+def spread_phases(duration: float, n: int) -> list[float]:
+    """``n`` start phases evenly over ``[0, duration)``."""
+    return [i * duration / n for i in range(n)]
+
+
+def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides: list[str]):
+    """The checkpoint's task config as trained, terminations on, randomisation off, ``overrides``
+    (``key=value`` on MimicEnvCfg fields, e.g. ``terminations.anchor_height=0.1``) on top."""
+    import tasks
+    from hybridmimic_rl.rl.checkpoint import base_task
+    from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, set_by_path
+    from hybridmimic_rl.rl.play_cli import restore_fields
+
+    infos = ckpt["infos"]
+    try:
+        env_cfg, _ = tasks.get_cfgs(base_task(infos["task_id"]))
+    except KeyError as e:
+        raise TrackError(f"checkpoint task {infos['task_id']!r} is not a known task: {e}") from e
+    fields = tuple(f.name for f in dataclasses.fields(env_cfg) if f.name not in MACHINE_FIELDS)
+    restore_fields(env_cfg, infos["env_cfg"], fields)
+    env_cfg.num_envs, env_cfg.device, env_cfg.backend = episodes, device, backend
+    env_cfg.cuda_graph = False
+    env_cfg.events.enabled = False
+    env_cfg.observations.noise = False
+    env_cfg.command.adaptive = False
+    env_cfg.command.fixed_start_phase = None
+    env_cfg.terminations.enabled = True
+    try:
+        for key, text in parse_kv_args(overrides).items():
+            set_by_path(env_cfg, key, text, f"--env {key}")
+        env_cfg.validate()
+    except (OverrideError, ValueError) as e:
+        raise TrackError(str(e)) from e
+    return env_cfg
+
+
+def step_errors(env) -> torch.Tensor:
+    """``(3, N)``: mean tracked-body position error (m), anchor position error (m), anchor
+    orientation error (rad) of the current state against the reference."""
+    from hybridmimic_rl.envs.math_utils import quat_error_magnitude
+
+    ids, s, ref = env.tracked_ids, env.sim, env.ref
+    body = torch.linalg.norm(env.ref_body_pos_rel[:, ids] - s.body_pos_w[:, ids], dim=-1).mean(-1)
+    anchor = torch.linalg.norm(ref.body_pos_w[:, 0] - s.body_pos_w[:, 0], dim=-1)
+    ori = quat_error_magnitude(ref.body_quat_w[:, 0], s.body_quat_w[:, 0])
+    return torch.stack([body, anchor, ori])
+
+
+def rollout(env, act, phases: list[float], label: str, log=print) -> dict:
+    """Each env's first episode from its start phase (see the module docstring); the set's summary."""
+    N, dev, dt = env.num_envs, env.device, env.dt
+    env.sampler.phases = torch.tensor(phases, dtype=torch.float32, device=dev)
+    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long, device=dev)
+    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions, device=dev))  # forces a reset of all
+    if not bool(dones.all()) or not torch.allclose(env.phase_s, env.sampler.phases):
+        raise RuntimeError("track: the forcing step did not reset every env to its start phase")
+    alive = torch.ones(N, dtype=torch.bool, device=dev)
+    fell = torch.zeros(N, dtype=torch.bool, device=dev)
+    length = torch.zeros(N, dtype=torch.long, device=dev)
+    sums = torch.zeros(3, N, dtype=torch.float64, device=dev)
+    samples = torch.zeros(N, dtype=torch.long, device=dev)
+    k_max = int(math.ceil((env.motion.duration - min(phases)) / dt)) + 2
+    every = max(1, k_max // 10)
+    for k in range(k_max):
+        with torch.inference_mode():
+            a = act(obs)
+        obs, _, dones, extras = env.step(a)
+        dones = dones.bool()
+        ended = alive & dones
+        fell |= ended & ~extras["time_outs"].bool()
+        length[ended] = k + 1
+        live = alive & ~dones
+        sums += step_errors(env).double() * live
+        samples += live
+        alive &= ~dones
+        running = int(alive.sum())
+        if (k + 1) % every == 0 or running == 0:
+            log(f"[track] {label}: step {k + 1}/{k_max} | running {running}/{N} | fell {int(fell.sum())}")
+        if running == 0:
+            break
+    else:
+        raise RuntimeError(f"track: {int(alive.sum())} episodes still running after {k_max} steps")
+    n = int(samples.sum())
+    err = (sums.sum(1) / n).tolist() if n else [None, None, None]
+    fall_s = (length[fell].double() * dt).tolist()
+    return {
+        "episodes": N,
+        "success_rate": float((~fell).double().mean()),
+        "falls": int(fell.sum()),
+        "body_pos_err_m": err[0],
+        "anchor_pos_err_m": err[1],
+        "anchor_ori_err_rad": err[2],
+        "mean_time_to_fall_s": sum(fall_s) / len(fall_s) if fall_s else None,
+        "mean_episode_s": float(length.double().mean() * dt),
+        "error_samples": n,
+        "per_episode": {
+            "start_phase_s": phases,
+            "length_s": (length.double() * dt).tolist(),
+            "fell": fell.tolist(),
+        },
+    }
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def card_beside(ckpt_path: Path) -> str | None:
+    """The card a checkpoint was trained on, from a chunk.json (a chunk folder) or a run.json (a run
+    folder of :mod:`hybridmimic_rl.rl.chunks`: the cards of the chunks up to the one that wrote
+    this checkpoint) in its folder; None when neither names one."""
+    folder = ckpt_path.parent
+    if (folder / "chunk.json").is_file():
+        return json.loads((folder / "chunk.json").read_text()).get("card") or None
+    if not (folder / "run.json").is_file():
+        return None
+    chunks = json.loads((folder / "run.json").read_text()).get("chunks", [])
+    sha = sha256_file(ckpt_path)
+    upto = next((i for i, c in enumerate(chunks) if c.get("sha256") == sha), None)
+    if upto is None:
+        return None
+    cards = list(dict.fromkeys(c["card"] for c in chunks[: upto + 1] if c.get("card")))
+    return ", ".join(cards) or None
+
+
+def evaluate(
+    ckpt_path: str | Path,
+    episodes: int = 64,
+    device: str | None = None,
+    backend: str | None = None,
+    gpu: str | None = None,
+    env_overrides: list[str] | None = None,
+    log=print,
+) -> dict:
+    """Both sets of rollouts of a checkpoint; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
+    from tensordict import TensorDict
+
+    from hybridmimic_rl.envs.mimic_env import MimicEnv
+    from hybridmimic_rl.motion.library import load_motion
+    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
+    from hybridmimic_rl.rl.export import build_actor
+
+    ckpt_path = Path(ckpt_path)
+    if not isinstance(episodes, int) or episodes < 1:
+        raise TrackError(f"--episodes must be an int >= 1, got {episodes!r}")
+    device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+    backend = backend or ("warp" if device.startswith("cuda") else "mjc")
+    try:
+        ckpt = load_checkpoint(ckpt_path)
+    except CheckpointError as e:
+        raise TrackError(str(e)) from e
+    infos = ckpt["infos"]
+    cfg = eval_env_cfg(ckpt, episodes, device, backend, list(env_overrides or []))
+    try:
+        clip = load_motion(cfg.command.motion)
+    except (OSError, ValueError, KeyError) as e:
+        raise TrackError(f"motion clip {cfg.command.motion!r} of {ckpt_path} cannot be loaded: {e}") from e
+    duration = float(clip.duration)
+    cfg.terminations.max_episode_s = duration + CLIP_END_MARGIN_S
+    env = MimicEnv(cfg, clip=clip)
+    try:
+        actor = build_actor(ckpt, device=str(env.device))
+        groups = infos["agent_cfg"]["obs_groups"]["actor"]
+
+        def act(obs):
+            x = torch.cat([obs[g] for g in groups], dim=-1)
+            return actor(TensorDict({"actor_obs": x}, batch_size=[x.shape[0]]))
+
+        env.sampler = SpreadStarts(torch.zeros(episodes, device=env.device))
+        log(
+            f"[track] {infos['task_id']} iteration {ckpt['iter']}: {episodes} episodes per set, clip "
+            f"{duration:.2f} s, {backend} on {device}"
+        )
+        spread = rollout(env, act, spread_phases(duration, episodes), "spread starts", log)
+        start = rollout(env, act, [0.0] * episodes, "from phase 0", log)
+        failures = env.physics_failures
+    finally:
+        env.close()
+    tc = cfg.terminations
+    return {
+        "format": REPORT_FORMAT,
+        "task": infos["task_id"],
+        "gpu": gpu or card_beside(ckpt_path),
+        "iterations": int(ckpt["iter"]),
+        "env_steps": int(infos.get("tot_timesteps", 0)),
+        "train_wall_s": float(infos.get("tot_time", 0.0)),
+        "success_rate": spread["success_rate"],
+        "success_rate_from_start": start["success_rate"],
+        "body_pos_err_m": spread["body_pos_err_m"],
+        "anchor_pos_err_m": spread["anchor_pos_err_m"],
+        "anchor_ori_err_rad": spread["anchor_ori_err_rad"],
+        "mean_time_to_fall_s": spread["mean_time_to_fall_s"],
+        "episodes": episodes,
+        "device": device,
+        "backend": backend,
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "checkpoint": str(ckpt_path),
+        "motion": cfg.command.motion,
+        "clip_duration_s": duration,
+        "policy_dt": env.dt,
+        "terminations": {
+            "anchor_height_m": tc.anchor_height,
+            "anchor_ori_gz": tc.anchor_ori,
+            "ee_height_m": tc.ee_height,
+        },
+        "env_overrides": list(env_overrides or []),
+        "physics_failures": failures,
+        "spread": spread,
+        "from_start": start,
+    }
+
+
+def write_report(path: str | Path, report: dict) -> Path:
+    from hybridmimic_rl.eval.report import atomic_write_json
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, report)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m hybridmimic_rl.eval.track", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("--checkpoint", required=True)
+    p.add_argument("--episodes", type=int, default=64, help="episodes per set = envs of the batch")
+    p.add_argument("--device", default=None, help="default: cuda if available, else cpu")
+    p.add_argument("--backend", default=None, choices=["mjc", "warp"], help="default: warp on cuda, else mjc")
+    p.add_argument(
+        "--gpu", default=None, help="the card it was trained on (default: from chunk.json/run.json)"
+    )
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="MimicEnvCfg field override, e.g. terminations.anchor_height=0.1 (repeatable)",
+    )
+    p.add_argument("--out", default=None, help="JSON report (default: <checkpoint dir>/track_<task>.json)")
+    a = p.parse_args(argv)
+    try:
+        report = evaluate(a.checkpoint, a.episodes, a.device, a.backend, a.gpu, a.env)
+    except TrackError as e:
+        print(f"track: error: {e}", file=sys.stderr)
+        return 2
+    out = Path(a.out) if a.out else Path(a.checkpoint).parent / f"track_{report['task']}.json"
+    write_report(out, report)
+    print(
+        f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "
+        f"(from phase 0) | body {report['body_pos_err_m']} m | anchor {report['anchor_pos_err_m']} m, "
+        f"{report['anchor_ori_err_rad']} rad | wrote {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

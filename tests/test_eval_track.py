@@ -1,0 +1,174 @@
+"""Tracking evaluation (hybridmimic_rl.eval.track) on a tiny CPU checkpoint and hand-made clips.
+
+The success logic is checked against cases whose outcome is known without the policy: with every
+termination threshold huge nothing can fail, so each episode must last exactly until the clip's
+end from its start phase (the env's time-out rule, replayed here in float32); with tiny
+thresholds every episode fails at its first step; a reference that jumps 1 m up at t = 0.8 s
+makes the anchor-height termination fire at a step computed by hand from the start phase.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hybridmimic_rl.eval.track import REQUIRED_FIELDS, card_beside, evaluate, main, sha256_file
+from hybridmimic_rl.rl.train_cli import build_setup, run_training
+from robots.t1 import constants as C
+
+EPISODES = 4
+DT = 0.02
+NO_FAIL = ["terminations.anchor_height=100", "terminations.anchor_ori=100", "terminations.ee_height=100"]
+
+
+def save_stand_clip(path, frames: int = 76, jump_at: int | None = None) -> str:
+    """A standing clip (default pose) of ``(frames - 1) / 50`` s; ``jump_at``: from that frame on the
+    whole reference is 1 m higher."""
+    from hybridmimic_rl.motion import clip_from_trajectory, save_clip
+
+    rp = np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (frames, 1))
+    if jump_at is not None:
+        rp[jump_at:, 2] += 1.0
+    rq = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
+    jp = np.tile(C.DEFAULT_JOINT_POS, (frames, 1))
+    save_clip(clip_from_trajectory(rp, rq, jp, 50.0, meta={"name": "stand"}), path)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory) -> dict:
+    d = tmp_path_factory.mktemp("track")
+    args = [
+        "task=T1-ArmWave-BeyondMimic",
+        "num_envs=8",
+        "num_steps_per_env=4",
+        "max_iterations=1",
+        "actor.hidden_dims=[32,32]",
+        "critic.hidden_dims=[32,32]",
+        f"log_root={d / 'logs'}",
+    ]
+    runner = run_training(build_setup(args, cuda=False), log_dir=d / "run")
+    return {
+        "dir": d,
+        "ckpt": runner.last_saved,
+        "stand": save_stand_clip(d / "stand.npz"),
+        "jump": save_stand_clip(d / "jump.npz", jump_at=40),
+    }
+
+
+def evaluate_on(setup, clip: str, overrides: list[str], **kw) -> dict:
+    return evaluate(
+        setup["ckpt"], EPISODES, "cpu", "mjc", env_overrides=[f"command.motion={clip}", *overrides], **kw
+    )
+
+
+def steps_to_clip_end(t0: float, duration: float) -> int:
+    """MimicEnv's time-out in float32: phase += dt each step until phase + dt / 2 > duration."""
+    f32 = np.float32
+    p, k = f32(t0), 0
+    while True:
+        k += 1
+        p = f32(p + f32(DT))
+        if f32(p + f32(0.5 * DT)) > f32(duration):
+            return k
+
+
+def test_report_fields_and_no_failure_runs_to_the_clip_end(setup, tmp_path):
+    out = tmp_path / "r.json"
+    args = [
+        "--checkpoint",
+        str(setup["ckpt"]),
+        "--episodes",
+        str(EPISODES),
+        "--device",
+        "cpu",
+        "--backend",
+        "mjc",
+    ]
+    args += [a for o in [f"command.motion={setup['stand']}", *NO_FAIL] for a in ("--env", o)]
+    assert main([*args, "--out", str(out)]) == 0
+    r = json.loads(out.read_text())
+    for key in (
+        *REQUIRED_FIELDS,
+        "mean_time_to_fall_s",
+        "episodes",
+        "device",
+        "backend",
+        "date",
+        "checkpoint",
+    ):
+        assert key in r, key
+    ckpt = torch.load(setup["ckpt"], weights_only=True)
+    assert r["task"] == "T1-ArmWave-BeyondMimic" and r["gpu"] is None
+    assert (r["iterations"], r["env_steps"]) == (1, 8 * 4) and r["train_wall_s"] == ckpt["infos"]["tot_time"]
+    assert (r["episodes"], r["device"], r["backend"]) == (EPISODES, "cpu", "mjc")
+    assert r["clip_duration_s"] == pytest.approx(1.5)
+    assert r["success_rate"] == 1.0 and r["success_rate_from_start"] == 1.0
+    assert r["mean_time_to_fall_s"] is None and r["spread"]["falls"] == 0
+    ep = r["spread"]["per_episode"]
+    assert ep["start_phase_s"] == pytest.approx([0.0, 0.375, 0.75, 1.125])
+    want = [steps_to_clip_end(t0, 1.5) * DT for t0 in ep["start_phase_s"]]
+    assert ep["length_s"] == pytest.approx(want) and want[0] == pytest.approx(1.5)
+    assert r["from_start"]["per_episode"]["length_s"] == pytest.approx([1.5] * EPISODES)
+    for key in ("body_pos_err_m", "anchor_pos_err_m", "anchor_ori_err_rad"):
+        assert 0.0 <= r[key] < 1.0, key
+    # errors average every step but each episode's last: sum over episodes of (length - 1)
+    assert r["spread"]["error_samples"] == sum(round(x / DT) - 1 for x in want)
+
+
+def test_tiny_thresholds_fail_everything_at_the_first_step(setup):
+    tiny = ["terminations.anchor_height=1e-6", "terminations.ee_height=1e-6"]
+    r = evaluate_on(setup, setup["stand"], tiny)
+    assert r["success_rate"] == 0.0 and r["success_rate_from_start"] == 0.0
+    assert r["spread"]["falls"] == EPISODES and r["mean_time_to_fall_s"] == pytest.approx(DT)
+    assert r["spread"]["per_episode"]["fell"] == [True] * EPISODES
+    assert r["body_pos_err_m"] is None and r["spread"]["error_samples"] == 0  # no step before the fall
+
+
+def test_a_fall_is_counted_when_the_reference_jumps(setup):
+    """Reference 1 m higher from frame 40 (t = 0.8 s), only the anchor-height termination (0.25 m)
+    active: from t0 = 0 the fall is at 0.80 s; from 0.375 s the phase passes frame 39.75 (ref +0.75
+    m) after 21 steps; from 0.75 s frame 39.5 after 2 steps; from 1.125 s the robot starts 1 m up
+    in the air and falls 0.25 m below its reference after ~0.23 s of free fall."""
+    r = evaluate_on(setup, setup["jump"], ["terminations.anchor_ori=100", "terminations.ee_height=100"])
+    ep = r["spread"]["per_episode"]
+    assert ep["fell"] == [True] * EPISODES and r["success_rate"] == 0.0
+    assert ep["length_s"][:3] == pytest.approx([0.80, 0.42, 0.04])
+    assert 0.22 <= ep["length_s"][3] <= 0.26
+    assert r["mean_time_to_fall_s"] == pytest.approx(np.mean(ep["length_s"]))
+    assert r["success_rate_from_start"] == 0.0
+    assert r["from_start"]["per_episode"]["length_s"] == pytest.approx([0.80] * EPISODES)
+    assert r["from_start"]["mean_time_to_fall_s"] == pytest.approx(0.80)
+
+
+def test_gpu_from_chunk_json_run_json_or_flag(setup, tmp_path):
+    ckpt = tmp_path / "chunk" / "model_1.pt"
+    ckpt.parent.mkdir()
+    ckpt.write_bytes(setup["ckpt"].read_bytes())
+    assert card_beside(ckpt) is None
+    (ckpt.parent / "chunk.json").write_text(json.dumps({"card": "NVIDIA H100 80GB HBM3"}))
+    assert card_beside(ckpt) == "NVIDIA H100 80GB HBM3"
+    run = tmp_path / "run"
+    run.mkdir()
+    latest = run / "latest.pt"
+    latest.write_bytes(ckpt.read_bytes())
+    chunks = [
+        {"sha256": "0" * 64, "card": "NVIDIA H200"},
+        {"sha256": sha256_file(latest), "card": "NVIDIA H100"},
+        {"sha256": "1" * 64, "card": "NVIDIA B200"},
+    ]
+    (run / "run.json").write_text(json.dumps({"chunks": chunks}))
+    assert card_beside(latest) == "NVIDIA H200, NVIDIA H100"  # the chunks up to the one that wrote it
+    tiny = ["terminations.anchor_height=1e-6", "terminations.ee_height=1e-6"]
+    assert evaluate_on(setup, setup["stand"], tiny, gpu="my card")["gpu"] == "my card"
+
+
+def test_bad_input_is_one_line_exit_2(setup, tmp_path, capsys):
+    assert main(["--checkpoint", str(tmp_path / "none.pt")]) == 2
+    assert capsys.readouterr().err.strip() == f"track: error: checkpoint not found: {tmp_path / 'none.pt'}"
+    assert main(["--checkpoint", str(setup["ckpt"]), "--env", "terminations.anchor_heigth=1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("track: error: ") and "anchor_heigth" in err and "\n" not in err
