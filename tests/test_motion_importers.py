@@ -125,7 +125,7 @@ def test_csv_wrong_column_count(src30, tmp_path):
     with pytest.raises(MotionFormatError, match=r"w.csv: line 3 has 29 columns, expected 30"):
         read_csv(path)
     out = tmp_path / "w.npz"
-    assert main([str(path), str(out)]) == 1
+    assert main([str(path), str(out)]) == 2
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["w.csv"]
 
 

@@ -113,3 +113,41 @@ def test_run_and_jump_have_flight_phases():
         kin = Q.kinematics(_qpos(clip))
         foot = [kin.geom_names.index(g) for g in ("left_foot", "right_foot")]
         assert kin.geom_low[flight][:, foot].min() > 0.0  # both feet off the floor
+
+
+def test_flight_gravity_hand_made_ballistic():
+    fps, T = 50.0, 60
+    t = np.arange(T) / fps
+    airborne = (t >= 0.4) & (t < 0.8)
+    tau = np.clip(t - 0.4, 0.0, 0.4)
+    z = 0.55 + 1.962 * tau - 9.81 * tau**2 / 2  # ballistic while airborne, still otherwise
+    g = Q.gate_flight_gravity(z, airborne, fps)
+    assert g.passed and g.value < 1e-9 and "-9.81 m/s^2 (frames 20-40)" in g.detail
+    slow = 0.55 + 0.62 * (1.962 * tau - 9.81 * tau**2 / 2)  # spatially scaled, human clock: -0.62 g
+    g = Q.gate_flight_gravity(slow, airborne, fps)
+    assert not g.passed and g.value == pytest.approx(0.38, abs=1e-9)
+    assert Q.gate_flight_gravity(z, np.zeros(T, dtype=bool), fps) is None  # no flight: no gate
+    short = np.zeros(T, dtype=bool)
+    short[20:24] = True  # 4 frames < MIN_FLIGHT_FRAMES
+    assert Q.gate_flight_gravity(z, short, fps) is None
+
+
+def test_flight_acceleration_is_a_least_squares_fit():
+    rng = np.random.default_rng(0)
+    t = np.arange(30) / 100.0
+    z = 1.0 + 2.0 * t - 4.0 * t**2 + rng.normal(0.0, 1e-4, t.size)
+    a = Q.flight_acceleration(z, 100.0, 0, 30)
+    k = np.arange(1, 29)
+    ref = 2.0 * np.linalg.lstsq(np.stack([np.ones(28), t[k], t[k] ** 2], 1), z[k], rcond=None)[0][2]
+    assert a == pytest.approx(ref, rel=1e-9) and a == pytest.approx(-8.0, rel=0.05)
+
+
+def test_builtin_jump_falls_at_g():
+    """The synthetic jump's flights are planned ballistic; run_circle's 0.1 s flights have fewer
+    than MIN_FLIGHT_FRAMES frames with every geom 1 cm above the floor, so it has no such gate."""
+    for name, gated in (("jump", True), ("run_circle", False)):
+        clip = load_clip(motion_path(name))
+        kin = Q.kinematics(_qpos(clip))
+        g = Q.gate_flight_gravity(kin.com[:, 2], Q.airborne_frames(kin), clip.fps)
+        assert (g is not None) == gated, name
+        assert g is None or (g.passed and g.value < 0.05), g

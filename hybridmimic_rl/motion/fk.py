@@ -142,6 +142,10 @@ def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
 
 
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
+
+
 def finite_diff(x: np.ndarray, dt: float) -> np.ndarray:
     """Time derivative along axis 0: central differences inside, one-sided at the two ends."""
     if x.shape[0] < 2:

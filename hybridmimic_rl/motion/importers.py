@@ -15,12 +15,13 @@ FK, so velocities and contact labels are consistent with our T1 model.
   joints are taken, everything else is recomputed.  Our npz (with ``joint_names`` and
   ``body_names`` and ``meta``) is read by :func:`load_clip` and resampled only if its fps differs.
 
-CLI: ``python -m hybridmimic_rl.motion.importers in.csv out.npz --fps 30 [--joint-names f]``.
+CLI (:mod:`.importers_cli`): ``python -m hybridmimic_rl.motion.importers in.csv out.npz --fps 30
+[--joint-names f] [--strict]``.
 """
 
 from __future__ import annotations
 
-import argparse
+import json
 import pickle
 import sys
 from dataclasses import dataclass, field
@@ -220,14 +221,16 @@ def read_gmr(path: str | Path, joint_names: tuple[str, ...] | None = None) -> Tr
             f"dof_pos {dof.shape}"
         )
     names = _names(d, ("joint_names", "dof_names"), joint_names, path, dof.shape[1])
-    return Trajectory(
-        root_pos,
-        xyzw_to_wxyz(root_rot),
-        dof,
-        fps,
-        names,
-        {"source": str(path), "source_format": "gmr", "source_fps": fps},
-    )
+    meta = {"source": str(path), "source_format": "gmr", "source_fps": fps}
+    if "meta" in d:  # our compact clips (:mod:`.compact`) carry their provenance
+        try:
+            stored = json.loads(str(d["meta"]))
+        except json.JSONDecodeError as e:
+            raise MotionFormatError(f"{path}: field 'meta' is not a JSON string: {e}") from None
+        if not isinstance(stored, dict):
+            raise MotionFormatError(f"{path}: field 'meta' must be a JSON object")
+        meta = {**stored, "loaded_from": str(path), "source_format": "compact"}
+    return Trajectory(root_pos, xyzw_to_wxyz(root_rot), dof, fps, names, meta)
 
 
 def read_mjlab_npz(path: str | Path, joint_names: tuple[str, ...] | None = None) -> Trajectory:
@@ -290,7 +293,8 @@ def trajectory_to_clip(
             contact_speed=contact_speed,
         )
     except MotionFormatError as e:
-        raise MotionFormatError(f"{traj.meta.get('source', '<trajectory>')}: {e}") from e
+        src = traj.meta.get("loaded_from", traj.meta.get("source", "<trajectory>"))
+        raise MotionFormatError(f"{src}: {e}") from e
 
 
 def import_motion(
@@ -333,35 +337,10 @@ def convert(src: str | Path, dst: str | Path, **kw: Any) -> MotionClip:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m hybridmimic_rl.motion.importers", description=__doc__.splitlines()[0]
-    )
-    p.add_argument("input", type=Path, help="motion file (.csv, .pkl, .npz)")
-    p.add_argument("output", type=Path, help="output clip (.npz)")
-    p.add_argument("--format", choices=("csv", "gmr", "mjlab", "npz"), default=None)
-    p.add_argument("--fps", type=float, default=None, help=f"CSV frame rate (default {CSV_DEFAULT_FPS:g})")
-    p.add_argument("--fps-out", type=float, default=POLICY_FPS)
-    p.add_argument("--joint-names", type=Path, default=None, help="text file with the joint column order")
-    p.add_argument("--contact-height", type=float, default=DEFAULT_CONTACT_HEIGHT)
-    p.add_argument("--contact-speed", type=float, default=DEFAULT_CONTACT_SPEED)
-    a = p.parse_args(argv)
-    names = read_joint_names(a.joint_names) if a.joint_names else None
-    try:
-        clip = convert(
-            a.input,
-            a.output,
-            fmt=a.format,
-            fps=a.fps,
-            joint_names=names,
-            fps_out=a.fps_out,
-            contact_height=a.contact_height,
-            contact_speed=a.contact_speed,
-        )
-    except (MotionFormatError, FileNotFoundError, ValueError, pickle.UnpicklingError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    print(f"wrote {a.output}: {clip.num_frames} frames at {clip.fps:g} Hz ({clip.duration:.2f} s)")
-    return 0
+    """The importer command line (:mod:`.importers_cli`)."""
+    from .importers_cli import main as cli_main
+
+    return cli_main(argv)
 
 
 if __name__ == "__main__":

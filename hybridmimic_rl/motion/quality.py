@@ -29,6 +29,12 @@ Gates
 * ``contacts_alternate``: the feet's swing phases alternate left/right (walking).
 * ``joint_speed``: every hinge speed (central differences) within ``constants.VELOCITY_LIMIT``
   (built-in clips).
+* ``flight_gravity``: in every flight phase (no robot geom within ``TOUCH_Z`` of the floor for at
+  least ``MIN_FLIGHT_FRAMES`` frames) the CoM height, fitted by a least-squares parabola over the
+  phase without its first and last frame, has the vertical acceleration ``-g`` within
+  ``FLIGHT_G_TOL`` (relative). A clip retargeted with the human's timing falls at ``-s g``
+  (``s`` the spatial scale); Froude time scaling restores ``-g`` (``retarget.py``). Only applied
+  to clips that have a flight phase.
 """
 
 from __future__ import annotations
@@ -52,6 +58,8 @@ TOUCH_Z = 0.01  # a geom point this close to the floor supports (for the polygon
 SLIP_TOUCH = 0.007  # a sole corner this close to the floor is touching (clip contact height)
 _CORNER_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
 SMOOTH_KERNEL = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0
+MIN_FLIGHT_FRAMES = 5  # 0.1 s at 50 Hz: shorter airborne runs are too short to fit an acceleration
+FLIGHT_G_TOL = 0.2  # |a_z + g| / g allowed in flight (marker noise, limbs moving relative to the CoM)
 
 
 @dataclass(frozen=True)
@@ -145,7 +153,7 @@ def gate_joint_speed(qpos: np.ndarray, fps: float) -> GateResult:
 
 
 def gate_floor(kin: Kinematics) -> GateResult:
-    depth = -kin.geom_low.min()
+    depth = max(0.0, float(-kin.geom_low.min()))
     k, g = np.unravel_index(np.argmin(kin.geom_low), kin.geom_low.shape)
     return GateResult("floor_penetration", bool(depth <= PENETRATION_MAX), float(depth), PENETRATION_MAX,
                       f"m (geom {kin.geom_names[g]}, frame {k})")
@@ -259,11 +267,45 @@ def gate_alternate(contact: np.ndarray, min_swings: int = 3) -> GateResult:
     return GateResult("contacts_alternate", ok, float(repeats), 0.0, f"swing order {seq}")
 
 
+def flight_intervals(airborne: np.ndarray, min_frames: int = MIN_FLIGHT_FRAMES) -> list[tuple[int, int]]:
+    """Runs ``[a, b)`` of airborne frames at least ``min_frames`` long."""
+    return [(a, b) for a, b in stance_intervals(airborne) if b - a >= min_frames]
+
+
+def flight_acceleration(z: np.ndarray, fps: float, a: int, b: int) -> float:
+    """Vertical acceleration of ``z`` over the flight ``[a, b)``: ``2 c_2`` of the least-squares
+    parabola ``c_0 + c_1 t + c_2 t^2`` through frames ``a+1 .. b-2`` (the first and last airborne
+    frames are left out: there a foot has only just left, or is about to touch, the floor)."""
+    k = np.arange(a + 1, b - 1)
+    t = (k - k[0]) / fps
+    c2 = np.polyfit(t, z[k], 2)[0]
+    return float(2.0 * c2)
+
+
+def gate_flight_gravity(com_z: np.ndarray, airborne: np.ndarray, fps: float) -> GateResult | None:
+    """Worst ``|a_z + g| / g`` over the flight phases (None when the clip has none)."""
+    phases = flight_intervals(np.asarray(airborne, dtype=bool))
+    if not phases:
+        return None
+    acc = [flight_acceleration(com_z, fps, a, b) for a, b in phases]
+    err = [abs(x + GRAVITY) / GRAVITY for x in acc]
+    i = int(np.argmax(err))
+    detail = "|a+g|/g; CoM z acc " + ", ".join(
+        f"{x:.2f} m/s^2 (frames {a}-{b})" for x, (a, b) in zip(acc, phases, strict=True)
+    )
+    return GateResult("flight_gravity", bool(err[i] <= FLIGHT_G_TOL), float(err[i]), FLIGHT_G_TOL, detail)
+
+
+def airborne_frames(kin: Kinematics) -> np.ndarray:
+    """``(T,)`` True where no robot geom is within ``TOUCH_Z`` of the floor."""
+    return kin.geom_low.min(axis=1) > TOUCH_Z
+
+
 def run_gates(
     qpos: np.ndarray, fps: float, contact: np.ndarray, duration: float | None = None, zmp: bool = True,
-    alternate: bool = False, speed: bool = False,
+    alternate: bool = False, speed: bool = False, flight: bool = True,
 ) -> list[GateResult]:
-    """All applicable gates of one clip."""
+    """All applicable gates of one clip (``flight_gravity`` only if the clip has a flight phase)."""
     if contact.shape != (qpos.shape[0], 2):
         raise ValueError(f"quality: contact shape {contact.shape}, expected ({qpos.shape[0]}, 2)")
     kin = kinematics(qpos)
@@ -276,4 +318,20 @@ def run_gates(
         out.append(gate_alternate(contact))
     if speed:
         out.append(gate_joint_speed(qpos, fps))
+    if flight:
+        g = gate_flight_gravity(kin.com[:, 2], airborne_frames(kin), fps)
+        if g is not None:
+            out.append(g)
     return out
+
+
+def clip_qpos(clip) -> np.ndarray:
+    """``qpos (T, nq)`` of a :class:`~hybridmimic_rl.motion.clip.MotionClip` (root pose + hinges)."""
+    return np.concatenate([clip.body_pos_w[:, 0], clip.body_quat_w[:, 0], clip.joint_pos], axis=1)
+
+
+def clip_gates(clip) -> list[GateResult]:
+    """The gates a retargeted or imported clip must pass: joint limits, floor penetration, stance
+    slip of its contact labels and, with a flight phase, flight gravity. ZMP and joint speed are
+    left out: human motion retargeted by kinematics is not dynamically planned (docs/MOTIONS.md)."""
+    return run_gates(clip_qpos(clip), clip.fps, clip.contact, zmp=False)

@@ -16,6 +16,35 @@ from .clip import MotionClip, MotionFormatError, clip_from_trajectory, normalize
 from .fk import quat_conj, quat_exp, quat_log, quat_mul
 
 POLICY_FPS = 50.0
+MIN_RATE = 1.0  # Hz: the slowest frame rate a clip or a command-line rate may have
+MAX_RATE = 1000.0  # Hz: the fastest (mocap is 60-480 Hz; above this a rate is a typo or a unit error)
+MAX_FRAMES = 100_000  # longest clip a resample may produce (33 min at 50 Hz, ~250 MB of FK arrays)
+
+
+def check_rate(value: object, what: str) -> float:
+    """``value`` as a float frame rate within ``[MIN_RATE, MAX_RATE]``, else :class:`MotionFormatError`
+    naming ``what``. Command lines and readers call it before anything is read or allocated."""
+    try:
+        f = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise MotionFormatError(f"{what} must be a number, got {value!r}") from None
+    if not (MIN_RATE <= f <= MAX_RATE):  # also False for NaN
+        raise MotionFormatError(
+            f"{what} must be a frame rate between {MIN_RATE:g} and {MAX_RATE:g} Hz, got {value}"
+        )
+    return f
+
+
+def check_frame_count(duration: float, fps_out: float, what: str) -> int:
+    """Frames ``floor(duration * fps_out) + 1`` of a resample, checked against ``MAX_FRAMES``
+    before any array is allocated (a wrong rate would otherwise exhaust memory)."""
+    n = duration * fps_out
+    if not np.isfinite(n) or n + 1 > MAX_FRAMES:
+        raise MotionFormatError(
+            f"{what}: {duration:.6g} s at {fps_out:.6g} Hz would be {n + 1:.3g} frames, more than "
+            f"the {MAX_FRAMES} allowed (is a frame rate wrong?)"
+        )
+    return int(np.floor(n + 1e-9)) + 1
 
 
 def continuous_quats(q: np.ndarray) -> np.ndarray:
@@ -36,8 +65,8 @@ def slerp(q0: np.ndarray, q1: np.ndarray, alpha: np.ndarray) -> np.ndarray:
 def sample_times(num_frames: int, fps_in: float, fps_out: float) -> np.ndarray:
     """Output times ``k / fps_out`` covering ``[0, (T-1)/fps_in]`` (the last one not after the end)."""
     duration = (num_frames - 1) / fps_in
-    k = int(np.floor(duration * fps_out + 1e-9))
-    return np.arange(k + 1) / fps_out
+    n = check_frame_count(duration, fps_out, "resample")
+    return np.arange(n) / fps_out
 
 
 def resample_trajectory(

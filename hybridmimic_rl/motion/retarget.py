@@ -1,12 +1,15 @@
 """Retarget CMU-style BVH motion capture to the T1.
 
-    python -m hybridmimic_rl.motion.retarget in.bvh out.npz [--fps 50]
+    python -m hybridmimic_rl.motion.retarget in.bvh out.npz [--fps 50] [--start S] [--end S]
+    python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT      (batch; see :mod:`.retarget_cli`)
 
-Pipeline (each step a small function below):
+Pipeline (each step a small function below; input checks in :mod:`.retarget_checks`):
 
 1. parse + FK of the BVH (:mod:`.bvh`), drop frame 0 (the converter's T-pose), units x 0.056444
-   -> metres, Y-up -> Z-up (``x = Z_bvh`` forward, ``y = X_bvh`` left, ``z = Y_bvh`` up), rotate
-   about z so the subject starts facing +x at the origin, resample keypoints to ``--fps``;
+   -> metres, Y-up -> Z-up (``x = Z_bvh`` forward, ``y = X_bvh`` left, ``z = Y_bvh`` up), keep
+   the trim window ``[start, end]``, rotate about z so the subject starts facing +x at the origin,
+   resample keypoints to ``--fps`` on the robot clock (human timing, or Froude ``t' = t sqrt(s)``:
+   :mod:`.retarget_timing`);
 2. ground: the floor height under the subject is a rolling minimum of the lowest foot keypoint
    (capture floors drift/slope by several cm over a clip); heights are taken above it;
 3. scaling by leg length: ``s = T1 hip-to-sole length / human hip-to-ankle-to-floor length``;
@@ -24,7 +27,6 @@ Pipeline (each step a small function below):
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +36,16 @@ import numpy as np
 
 from hybridmimic_rl.motion.bvh import BVHMotion, forward_kinematics, parse_bvh
 from hybridmimic_rl.motion.ik import FrameSpec, IKConfig, WholeBodyIK
+from hybridmimic_rl.motion.resample import check_frame_count, check_rate
+from hybridmimic_rl.motion.retarget_checks import (
+    RetargetInputError,
+    check_on_ground,
+    check_skeleton,
+    check_source_rate,
+    check_trim,
+    check_upright,
+)
+from hybridmimic_rl.motion.retarget_timing import check_time_scale, human_flight, time_factor_for
 from hybridmimic_rl.motion.synth.plan import posture_costs
 from robots.t1.constants import DEFAULT_QPOS, T1_XML
 
@@ -45,6 +57,7 @@ MIN_STANCE = 3  # frames
 TOE_EDGE = 0.1115  # m, foot-box half length (sole site to toe/heel edge)
 GROUND_WINDOW = 0.6  # s, half-width of the rolling-minimum floor estimate
 BLEND = 4  # frames over which stance pinning fades in/out
+FOOT_KEYS = ("l_ankle", "r_ankle", "l_toe", "r_toe", "l_toe_end", "r_toe_end")
 HUMAN = {
     "hips": "Hips", "l_hip": "LeftUpLeg", "r_hip": "RightUpLeg", "l_knee": "LeftLeg", "r_knee": "RightLeg",
     "l_ankle": "LeftFoot", "r_ankle": "RightFoot", "l_toe": "LeftToeBase", "r_toe": "RightToeBase",
@@ -84,41 +97,73 @@ def t1_dims() -> T1Dims:
     )
 
 
-def human_keypoints(motion: BVHMotion, fps: float) -> tuple[dict[str, np.ndarray], float]:
-    """Keypoints ``name -> (T, 3)`` in metres, Z-up, heading-aligned, resampled to ``fps``."""
+def raw_keypoints(motion: BVHMotion) -> dict[str, np.ndarray]:
+    """Keypoints ``name -> (F, 3)`` of the action frames (the T-pose frame 0 dropped) at the BVH
+    rate: metres, Z-up, capture frame (not heading-aligned, floor not removed). ``*_foot_left``
+    entries are unit directions (the foot's local X axis: the subject's left in the T-pose; it
+    gives the foot heading even when the foot is pitched steeply at toe-off)."""
     pos, rot, ends = forward_kinematics(motion)
     pos, rot, ends = pos[1:], rot[1:], ends[1:]  # frame 0 is the T-pose
     if pos.shape[0] < 2:
-        raise ValueError(f"{motion.path}: needs at least 2 action frames after the T-pose")
+        raise RetargetInputError(f"{motion.path}: needs at least 2 action frames after the T-pose")
     kp = {k: (pos[:, motion.index(v)] @ AXES.T) * BVH_TO_M for k, v in HUMAN.items()}
     for side, toe in (("l", "l_toe"), ("r", "r_toe")):
-        e = ends[:, motion.index(HUMAN[toe])]
-        kp[f"{side}_toe_end"] = (e @ AXES.T) * BVH_TO_M
+        kp[f"{side}_toe_end"] = (ends[:, motion.index(HUMAN[toe])] @ AXES.T) * BVH_TO_M
     for side, ankle in (("l", "l_ankle"), ("r", "r_ankle")):
-        # the foot's local X axis is the subject's left in the T-pose (all rotations zero): it
-        # gives the foot heading even when the foot is pitched steeply (toe-off)
         kp[f"{side}_foot_left"] = rot[:, motion.index(HUMAN[ankle]), :, 0] @ AXES.T
-    left = kp["l_hip"][0] - kp["r_hip"][0]
+    return kp
+
+
+def human_keypoints(
+    motion: BVHMotion, fps: float, start: float = 0.0, end: float | None = None, time_factor: float = 1.0
+) -> tuple[dict[str, np.ndarray], float]:
+    """Keypoints ``name -> (T, 3)`` of the action ``[start, end]`` (seconds, BVH frame 1 = 0),
+    heights above the floor, rotated so the subject starts at the origin facing +x, sampled at
+    ``fps`` on the robot's clock ``t' = (t - start) * time_factor``. Returns them and the output
+    duration ``T / fps``. Refuses (:class:`RetargetInputError`) an actor upside down or off the
+    ground, and a frame count above ``MAX_FRAMES`` (checked before interpolating)."""
+    raw = raw_keypoints(motion)
+    F = raw["hips"].shape[0]
+    t_src = np.arange(F) / motion.fps
+    end = t_src[-1] if end is None else end
+    k0, k1 = frame_window(start, end, motion.fps, F)
+    used = np.arange(k0, k1 + 1)
+    check_upright(motion.path, raw["hips"][used], raw["neck"][used], 1 + int(used[0]))
+    feet = np.stack([raw[k][:, 2] for k in FOOT_KEYS]).min(axis=0)
+    ground = ground_height(feet, motion.fps)
+    check_on_ground(motion.path, feet[used], ground[used])
+    n_out = check_frame_count((end - start) * time_factor, fps, f"{motion.path}: retarget")
+    t_q = start + np.arange(n_out) / (fps * time_factor)
+    i0 = int(used[0])
+    left = raw["l_hip"][i0] - raw["r_hip"][i0]
     fwd = np.cross(left, [0.0, 0.0, 1.0])
     yaw = np.arctan2(fwd[1], fwd[0])
     c, s = np.cos(-yaw), np.sin(-yaw)
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    origin = np.r_[kp["hips"][0, :2], 0.0]
-    directions = [k for k in kp if k.endswith("_foot_left")]
-    t_src = np.arange(pos.shape[0]) / motion.fps
-    n_out = int(np.floor(t_src[-1] * fps + 1e-9)) + 1
-    t_out = np.arange(n_out) / fps
+    origin = np.r_[raw["hips"][i0, :2], 0.0]
     out = {}
-    for k, v in kp.items():
-        v = (v if k in directions else v - origin) @ Rz.T
-        out[k] = np.stack([np.interp(t_out, t_src, v[:, i]) for i in range(3)], axis=1)
-    foot_keys = ("l_ankle", "r_ankle", "l_toe", "r_toe", "l_toe_end", "r_toe_end")
-    feet = np.stack([out[k][:, 2] for k in foot_keys])
-    ground = ground_height(feet.min(axis=0), fps)
-    for k, v in out.items():
-        if k not in directions:
-            v[:, 2] -= ground
-    return out, float(t_out[-1] + 1.0 / fps)
+    for k, v in raw.items():
+        direction = k.endswith("_foot_left")
+        v = (v if direction else v - origin) @ Rz.T
+        if not direction:
+            v = v - np.c_[np.zeros((F, 2)), ground]
+        out[k] = np.stack([np.interp(t_q, t_src, v[:, i]) for i in range(3)], axis=1)
+    return out, n_out / fps
+
+
+def frame_window(start: float, end: float, fps: float, frames: int) -> tuple[int, int]:
+    """First and last action frame (0 = BVH frame 1) the window ``[start, end]`` s interpolates
+    from, with 0.01 frame of slack for the rounded Frame Time (CMU's .0083333 s drifts 0.002
+    frames over 5 s)."""
+    k0 = int(np.floor(start * fps + 0.01))
+    return k0, max(k0, min(frames - 1, int(np.ceil(end * fps - 0.01))))
+
+
+def leg_scale(kp: dict[str, np.ndarray], dims: T1Dims) -> float:
+    """Spatial scale ``s = T1 hip-to-sole length / human hip-to-knee-to-ankle length + ankle height``."""
+    thigh = np.linalg.norm(kp["l_hip"] - kp["l_knee"], axis=1)
+    shank = np.linalg.norm(kp["l_knee"] - kp["l_ankle"], axis=1)
+    return float(dims.hip_to_sole / (np.median(thigh + shank) + np.percentile(kp["l_ankle"][:, 2], 5)))
 
 
 def ground_height(lowest: np.ndarray, fps: float) -> np.ndarray:
@@ -173,12 +218,11 @@ def _drop_short(c: np.ndarray, n: int) -> np.ndarray:
     return c
 
 
-def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, contact: np.ndarray | None = None):
-    """Per-frame IK targets and the contact labels used for pinning (human ones by default)."""
-    thigh = np.linalg.norm(kp["l_hip"] - kp["l_knee"], axis=1)
-    shank = np.linalg.norm(kp["l_knee"] - kp["l_ankle"], axis=1)
-    leg_h = np.median(thigh + shank) + np.percentile(kp["l_ankle"][:, 2], 5)
-    s_leg = dims.hip_to_sole / leg_h
+def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, contact: np.ndarray | None = None,
+                  scale: float | None = None):
+    """Per-frame IK targets and the contact labels used for pinning (human ones by default);
+    ``scale``: the spatial scale (default :func:`leg_scale` of ``kp``)."""
+    s_leg = leg_scale(kp, dims) if scale is None else scale
     arm_h = np.median(np.linalg.norm(kp["l_shoulder"] - kp["l_elbow"], axis=1))
     fore_h = np.median(np.linalg.norm(kp["l_elbow"] - kp["l_hand"], axis=1))
     hip_c = 0.5 * (kp["l_hip"] + kp["r_hip"])
@@ -277,48 +321,58 @@ def ground_align(qpos: np.ndarray) -> np.ndarray:
     return out
 
 
-def retarget_bvh(path: str | Path, fps: float = 50.0, max_seconds: float | None = None):
-    """BVH file -> ``(MotionClip, human contact labels (T,2))``."""
+def retarget_bvh(
+    source: str | Path | BVHMotion,
+    fps: float = 50.0,
+    start: float | None = None,
+    end: float | None = None,
+    time_scale: str = "auto",
+):
+    """BVH file (or parsed motion) -> ``(MotionClip, human contact labels (T,2))``.
+
+    ``start``/``end``: the action window in seconds of the BVH (frame 1 = 0 s), default the whole
+    clip; ``time_scale``: ``auto`` | ``froude`` | ``none`` (:func:`time_factor_for`). Bad input
+    (rate, skeleton, window, pose) raises :class:`RetargetInputError` before the IK runs.
+    """
     from hybridmimic_rl.motion.clip import clip_from_trajectory
     from robots.t1.constants import JOINT_NAMES
 
-    motion = parse_bvh(path)
-    kp, duration = human_keypoints(motion, fps)
-    if max_seconds is not None:
-        n = max(2, int(round(max_seconds * fps)))
-        kp = {k: v[:n] for k, v in kp.items()}
+    fps = check_rate(fps, "fps")
+    check_time_scale(time_scale)
+    motion = source if isinstance(source, BVHMotion) else parse_bvh(source)
+    check_skeleton(motion, HUMAN, (HUMAN["l_toe"], HUMAN["r_toe"]))
+    src_fps = check_source_rate(motion)
+    t0, t1 = check_trim(motion.path, (motion.frames.shape[0] - 2) / src_fps, start, end)
     dims = t1_dims()
-    tg, contact = build_targets(kp, fps, dims)
+    kp, _ = human_keypoints(motion, fps, t0, t1)
+    scale = leg_scale(kp, dims)
+    flight = human_flight(kp, fps)
+    factor = time_factor_for(time_scale, scale, flight)
+    if factor != 1.0:
+        kp, _ = human_keypoints(motion, fps, t0, t1, factor)
+    tg, contact = build_targets(kp, fps, dims, scale=scale)
     qpos = ground_align(solve(tg))
     # second pass: also pin the frames that the clip's own labeller calls stance (foot low and slow)
     first = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, {})
     union = contact | (first.contact > 0.5)
     contact = np.stack([_drop_short(union[:, i], MIN_STANCE) for i in range(2)], axis=1)
-    tg, contact = build_targets(kp, fps, dims, contact)
+    tg, contact = build_targets(kp, fps, dims, contact, scale)
     qpos = ground_align(solve(tg))
-    meta = {"source": str(path), "generator": "retarget", "scale": float(tg["scale"]), "fps": fps,
-            "source_fps": motion.fps, "note": "CMU mocap, mocap.cs.cmu.edu (NSF EIA-0196217)"}
+    k0, k1 = frame_window(t0, t1, src_fps, motion.frames.shape[0] - 1)
+    meta = {"source": motion.path, "generator": "retarget", "scale": float(tg["scale"]), "fps": fps,
+            "source_fps": src_fps, "bvh_frames": [1 + k0, 1 + k1],
+            "trim_s": [t0, t1], "time_scale": time_scale, "time_factor": factor,
+            "human_flight_s": float(flight.sum() / fps),
+            "note": "CMU mocap, mocap.cs.cmu.edu (NSF EIA-0196217)"}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, contact
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hybridmimic_rl.motion.clip import save_clip
+    """``python -m hybridmimic_rl.motion.retarget`` (see :mod:`.retarget_cli`)."""
+    from hybridmimic_rl.motion.retarget_cli import main as cli_main
 
-    ap = argparse.ArgumentParser(description="Retarget a CMU-style BVH file to the T1 (npz clip).")
-    ap.add_argument("bvh", type=Path)
-    ap.add_argument("out", type=Path)
-    ap.add_argument("--fps", type=float, default=50.0)
-    args = ap.parse_args(argv)
-    try:
-        clip, _ = retarget_bvh(args.bvh, args.fps)
-        save_clip(clip, args.out, precision="float32")
-    except (OSError, ValueError) as e:  # BVHError / MotionFormatError are ValueErrors naming file + line
-        print(f"retarget: error: {e}", file=sys.stderr)
-        return 2
-    print(f"{args.bvh} -> {args.out}: {clip.joint_pos.shape[0]} frames at {clip.fps:g} fps, "
-          f"scale {clip.meta['scale']:.3f}")
-    return 0
+    return cli_main(argv)
 
 
 if __name__ == "__main__":

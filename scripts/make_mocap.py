@@ -1,0 +1,83 @@
+"""Retarget the library's mocap clips into data/motions/mocap/ (sources: motion/mocap_sources.py).
+
+    python scripts/make_mocap.py [--only NAME ...] [--src DIR] [--out DIR]
+
+For each clip: retarget the BVH (trim window and time scale from its source entry) at 50 fps,
+run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`, plus the ZMP and joint
+speed as information), write a compact clip with the provenance in its meta, and print the
+retarget speed (frames/s) and the contact-schedule statistics. Shared BVH files are read from
+``--src`` (default ../shared/mocap/cmu), excerpts from data/mocap/cmu/. Exits 1 if a gated
+check fails (the file is still written, so it can be inspected), 2 if a source is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from hybridmimic_rl.motion.cli import gate_table
+from hybridmimic_rl.motion.compact import save_compact
+from hybridmimic_rl.motion.contact_stats import TABLE_HEAD, clip_contact_stats, stats_row
+from hybridmimic_rl.motion.library import MOCAP_DIR, REPO_ROOT
+from hybridmimic_rl.motion.mocap_sources import SOURCES, MocapSource
+from hybridmimic_rl.motion.quality import clip_gates, clip_qpos, gate_joint_speed, gate_zmp, kinematics
+from hybridmimic_rl.motion.retarget import retarget_bvh
+
+SHARED_SRC = REPO_ROOT.parent / "shared" / "mocap" / "cmu"
+EXCERPT_DIR = REPO_ROOT / "data" / "mocap" / "cmu"
+FPS = 50.0
+
+
+def bvh_file(src: MocapSource, shared: Path) -> Path:
+    return (EXCERPT_DIR if src.in_repo else shared) / src.bvh
+
+
+def make_one(src: MocapSource, shared: Path, out_dir: Path) -> tuple[bool, str]:
+    """Retarget, gate, write one clip; returns (gated checks passed, contact-stats table row)."""
+    path = bvh_file(src, shared)
+    t0 = time.perf_counter()
+    clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale)
+    dt = time.perf_counter() - t0
+    where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
+    clip.meta.update({"name": src.name, "made_by": "scripts/make_mocap.py", "mocap": src.provenance(),
+                      "source": where, "retarget_seconds": round(dt, 3)})
+    gates = clip_gates(clip)
+    kin = kinematics(clip_qpos(clip))
+    info = [gate_zmp(kin, clip.contact, clip.fps), gate_joint_speed(clip_qpos(clip), clip.fps)]
+    out = save_compact(clip, out_dir / f"{src.name}.npz")
+    m = clip.meta
+    first, last = m["bvh_frames"]
+    print(f"{src.name}: {src.trial} ({src.description}), BVH frames {first}-{last}, "
+          f"{clip.num_frames} frames ({clip.num_frames / FPS:.2f} s), scale {m['scale']:.3f}, time factor "
+          f"{m['time_factor']:.3f}, retarget {dt:.2f} s = {clip.num_frames / dt:.0f} frames/s, "
+          f"{out.stat().st_size / 1024:.0f} kB -> {out}")
+    print(gate_table(gates, "  gates:"))
+    print(gate_table(info, "  not gated (information):"))
+    return all(g.passed for g in gates), stats_row(src.name, clip_contact_stats(clip))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="+", choices=[s.name for s in SOURCES], help="clips (default: all)")
+    ap.add_argument("--src", type=Path, default=SHARED_SRC, help=f"shared BVH folder (default {SHARED_SRC})")
+    ap.add_argument("--out", type=Path, default=MOCAP_DIR, help=f"output folder (default {MOCAP_DIR})")
+    args = ap.parse_args(argv)
+    chosen = [s for s in SOURCES if args.only is None or s.name in args.only]
+    missing = [str(bvh_file(s, args.src)) for s in chosen if not bvh_file(s, args.src).is_file()]
+    if missing:
+        print(f"make_mocap: error: BVH source(s) not found: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    ok, rows = True, []
+    for s in chosen:
+        passed, row = make_one(s, args.src, args.out)
+        ok &= passed
+        rows.append(row)
+    print("\ncontact schedules (labels of the written clips):\n" + TABLE_HEAD + "\n" + "\n".join(rows))
+    print("all gates passed" if ok else "SOME GATES FAILED (see above; explained in docs/MOTIONS.md)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
