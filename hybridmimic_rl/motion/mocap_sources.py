@@ -65,6 +65,12 @@ SOURCES: tuple[MocapSource, ...] = (
                 SHARED_COMMIT, start=1.0, end=4.6,
                 note="run-up steps, a right-foot kick with a short leap off the left foot, "
                      "landing steps (the paper's kick is left-footed)"),
+    MocapSource("backstep_cmu", "backstep", "76_11", "quick large steps backwards", "76_11_excerpt.bvh",
+                "data/076/76_11.bvh", DATA_COMMIT,
+                excerpt="frame lines 0 (T-pose) and 1, 3, ..., 293 of 514 (every second line, 60 fps): "
+                        "the trial's first 2.44 s",
+                note="0.4 s standing, then three quick backward steps (left, right, left), 1.5 m "
+                     "back with a 0.15 m drift to the left; ends as the third step lands"),
     MocapSource("jump_cmu", "jump", "16_07", "forward jump", "16_07.bvh", "016/16_07.bvh",
                 SHARED_COMMIT, start=1.2,
                 note="0-1.2 s is standing still; from 1.2 s: crouch, one two-footed forward "
