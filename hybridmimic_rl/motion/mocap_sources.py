@@ -71,6 +71,12 @@ SOURCES: tuple[MocapSource, ...] = (
                         "the trial's first 2.44 s",
                 note="0.4 s standing, then three quick backward steps (left, right, left), 1.5 m "
                      "back with a 0.15 m drift to the left; ends as the third step lands"),
+    MocapSource("run_circle_cmu", "run_circle", "38_03", "run around in a circle", "38_03_excerpt.bvh",
+                "data/038/38_03.bvh", DATA_COMMIT,
+                excerpt="frame lines 0 (T-pose) and 1, 3, ..., 163 of 762 (every second line, 60 fps): "
+                        "the trial's first 1.35 s",
+                note="a jog at ~2 m/s (human) curving left by ~65 degrees: the first fifth of the "
+                     "circle, with short flight phases (Froude timing)"),
     MocapSource("jump_cmu", "jump", "16_07", "forward jump", "16_07.bvh", "016/16_07.bvh",
                 SHARED_COMMIT, start=1.2,
                 note="0-1.2 s is standing still; from 1.2 s: crouch, one two-footed forward "
