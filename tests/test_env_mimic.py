@@ -152,3 +152,41 @@ def test_standing_zero_action_controller_predicts_sim_grf(variant):
     np.testing.assert_allclose(env.F_star[0, :, :3].numpy(), env.sim.foot_wrench[0, :, :3].numpy(), atol=2.0)
     assert float(extras["log"]["Reward/grf"]) > 0.9 * 0.15 * env.dt
     assert float(env.xddot_cmd.abs().max()) < 0.05
+
+
+def test_a_new_reward_and_observation_term_take_one_function_and_one_entry(clip):
+    """docs/INTERFACES.md's worked example: a config subclass with one new entry each is all the
+    env needs (logged reward, frame size, layout, noise vector follow)."""
+    from hybridmimic_rl.envs import rewards as R
+    from hybridmimic_rl.envs.config import PolicyObsCfg, RewardsCfg
+    from hybridmimic_rl.envs.terms import ObsTerm, RewardTerm
+    from hybridmimic_rl.math.quat import projected_gravity
+
+    def upright(env, sigma: float) -> torch.Tensor:
+        g = projected_gravity(env.sim.body_quat_w[:, 0])
+        return R.exp_kernel((1.0 + g[:, 2]).square(), sigma)
+
+    def phase(env) -> torch.Tensor:
+        return (env.phase_s / env.motion.duration).unsqueeze(-1)
+
+    @dataclasses.dataclass
+    class Rewards(RewardsCfg):
+        upright: RewardTerm = dataclasses.field(
+            default_factory=lambda: RewardTerm(upright, 0.2, {"sigma": 0.3}, "regularisation")
+        )
+
+    @dataclasses.dataclass
+    class PolicyObs(PolicyObsCfg):
+        phase: ObsTerm = dataclasses.field(default_factory=lambda: ObsTerm(phase, 1))
+
+    cfg = MimicEnvCfg(num_envs=2, variant="hybrid", backend="mjc")
+    cfg.rewards, cfg.observations.policy = Rewards(), PolicyObs()
+    env = MimicEnv(cfg, clip=clip)
+    assert env.reward_names[-1] == "upright" and "upright" in env.reward_names
+    assert env.get_observations()["policy"].shape == (2, 4 * (4 * 23 + 6 + 1))
+    assert env.layout()["observations"]["policy"]["frame"]["phase"] == [98, 99]
+    _, _, _, extras = env.step(torch.zeros(2, env.num_actions))
+    up = extras["log"]["Reward/upright"]
+    assert 0.0 < float(up) <= 0.2 * env.dt + 1e-9  # weight x dt x exp(...) of a near-upright trunk
+    frame = env.get_observations()["policy"].view(2, 4, 99)[:, -1]
+    torch.testing.assert_close(frame[:, 98], env.phase_s / env.motion.duration)

@@ -21,7 +21,7 @@ from robots.t1 import constants as C
 
 EPISODES = 4
 DT = 0.02
-NO_FAIL = ["terminations.anchor_height=100", "terminations.anchor_ori=100", "terminations.ee_height=100"]
+NO_FAIL = [f"terminations.{k}.params.threshold=100" for k in ("anchor_height", "anchor_ori", "ee_height")]
 
 
 def save_stand_clip(path, frames: int = 76, jump_at: int | None = None) -> str:
@@ -120,7 +120,7 @@ def test_report_fields_and_no_failure_runs_to_the_clip_end(setup, tmp_path):
 
 
 def test_tiny_thresholds_fail_everything_at_the_first_step(setup):
-    tiny = ["terminations.anchor_height=1e-6", "terminations.ee_height=1e-6"]
+    tiny = [f"terminations.{k}.params.threshold=1e-6" for k in ("anchor_height", "ee_height")]
     r = evaluate_on(setup, setup["stand"], tiny)
     assert r["success_rate"] == 0.0 and r["success_rate_from_start"] == 0.0
     assert r["spread"]["falls"] == EPISODES and r["mean_time_to_fall_s"] == pytest.approx(DT)
@@ -133,7 +133,8 @@ def test_a_fall_is_counted_when_the_reference_jumps(setup):
     active: from t0 = 0 the fall is at 0.80 s; from 0.375 s the phase passes frame 39.75 (ref +0.75
     m) after 21 steps; from 0.75 s frame 39.5 after 2 steps; from 1.125 s the robot starts 1 m up
     in the air and falls 0.25 m below its reference after ~0.23 s of free fall."""
-    r = evaluate_on(setup, setup["jump"], ["terminations.anchor_ori=100", "terminations.ee_height=100"])
+    loose = [f"terminations.{k}.params.threshold=100" for k in ("anchor_ori", "ee_height")]
+    r = evaluate_on(setup, setup["jump"], loose)
     ep = r["spread"]["per_episode"]
     assert ep["fell"] == [True] * EPISODES and r["success_rate"] == 0.0
     assert ep["length_s"][:3] == pytest.approx([0.80, 0.42, 0.04])
@@ -162,7 +163,7 @@ def test_gpu_from_chunk_json_run_json_or_flag(setup, tmp_path):
     ]
     (run / "run.json").write_text(json.dumps({"chunks": chunks}))
     assert card_beside(latest) == "NVIDIA H200, NVIDIA H100"  # the chunks up to the one that wrote it
-    tiny = ["terminations.anchor_height=1e-6", "terminations.ee_height=1e-6"]
+    tiny = [f"terminations.{k}.params.threshold=1e-6" for k in ("anchor_height", "ee_height")]
     assert evaluate_on(setup, setup["stand"], tiny, gpu="my card")["gpu"] == "my card"
 
 

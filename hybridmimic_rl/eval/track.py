@@ -95,11 +95,12 @@ def spread_phases(duration: float, n: int) -> list[float]:
 
 def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides: list[str]):
     """The checkpoint's task config as trained, terminations on, randomisation off, ``overrides``
-    (``key=value`` on MimicEnvCfg fields, e.g. ``terminations.anchor_height=0.1``) on top."""
+    (``key=value`` on MimicEnvCfg fields, e.g. ``terminations.anchor_height.params.threshold=0.1``)
+    on top."""
     import tasks
     from hybridmimic_rl.rl.checkpoint import base_task
     from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, set_by_path
-    from hybridmimic_rl.rl.play_cli import restore_fields
+    from hybridmimic_rl.rl.policy import restore_fields
 
     infos = ckpt["infos"]
     try:
@@ -127,7 +128,7 @@ def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides
 def step_errors(env) -> torch.Tensor:
     """``(3, N)``: mean tracked-body position error (m), anchor position error (m), anchor
     orientation error (rad) of the current state against the reference."""
-    from hybridmimic_rl.envs.math_utils import quat_error_magnitude
+    from hybridmimic_rl.math.quat import quat_error_magnitude
 
     ids, s, ref = env.tracked_ids, env.sim, env.ref
     body = torch.linalg.norm(env.ref_body_pos_rel[:, ids] - s.body_pos_w[:, ids], dim=-1).mean(-1)
@@ -227,12 +228,10 @@ def evaluate(
     log=print,
 ) -> dict:
     """Both sets of rollouts of a checkpoint; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
-    from tensordict import TensorDict
-
     from hybridmimic_rl.envs.mimic_env import MimicEnv
     from hybridmimic_rl.motion.library import load_motion
     from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
-    from hybridmimic_rl.rl.export import build_actor
+    from hybridmimic_rl.rl.policy import load_policy
 
     ckpt_path = Path(ckpt_path)
     if not isinstance(episodes, int) or episodes < 1:
@@ -253,12 +252,7 @@ def evaluate(
     cfg.terminations.max_episode_s = duration + CLIP_END_MARGIN_S
     env = MimicEnv(cfg, clip=clip)
     try:
-        actor = build_actor(ckpt, device=str(env.device))
-        groups = infos["agent_cfg"]["obs_groups"]["actor"]
-
-        def act(obs):
-            x = torch.cat([obs[g] for g in groups], dim=-1)
-            return actor(TensorDict({"actor_obs": x}, batch_size=[x.shape[0]]))
+        act, _ = load_policy(ckpt, device=str(env.device))  # the deterministic (mean) action
 
         env.sampler = SpreadStarts(torch.zeros(episodes, device=env.device))
         log(
@@ -293,9 +287,9 @@ def evaluate(
         "clip_duration_s": duration,
         "policy_dt": env.dt,
         "terminations": {
-            "anchor_height_m": tc.anchor_height,
-            "anchor_ori_gz": tc.anchor_ori,
-            "ee_height_m": tc.ee_height,
+            "anchor_height_m": tc.anchor_height.params["threshold"],
+            "anchor_ori_gz": tc.anchor_ori.params["threshold"],
+            "ee_height_m": tc.ee_height.params["threshold"],
         },
         "env_overrides": list(env_overrides or []),
         "physics_failures": failures,
@@ -329,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="MimicEnvCfg field override, e.g. terminations.anchor_height=0.1 (repeatable)",
+        help="MimicEnvCfg field override (repeatable), e.g. terminations.anchor_height.params.threshold=0.1",
     )
     p.add_argument("--out", default=None, help="JSON report (default: <checkpoint dir>/track_<task>.json)")
     a = p.parse_args(argv)

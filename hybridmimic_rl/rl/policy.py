@@ -24,13 +24,16 @@ RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt
 
 
 def restore_fields(cfg: Any, plain: dict, fields: tuple[str, ...]) -> None:
-    """Copy ``fields`` of a checkpoint's JSON env config back into a dataclass config (recursively)."""
+    """Copy ``fields`` of a checkpoint's JSON env config back into a dataclass config (recursively).
+    A term's function stays the config's own: the JSON only records its name."""
     for name in fields:
         if name not in plain:
             continue
         cur = getattr(cfg, name)
         if dataclasses.is_dataclass(cur):
             restore_fields(cur, plain[name], tuple(f.name for f in dataclasses.fields(cur)))
+        elif callable(cur):
+            continue
         else:
             val = plain[name]
             setattr(cfg, name, tuple(val) if isinstance(cur, tuple) and isinstance(val, list) else val)
