@@ -44,7 +44,8 @@ DTYPES = {"float32": torch.float32, "float64": torch.float64}
 
 
 def timeit(fn: Callable[[], object], iters: int, warmup: int, cuda: bool) -> dict[str, float]:
-    """Median / p10 / p90 of ``fn()`` wall time in ms."""
+    """Median / p10 / p90 of ``fn()`` wall time in ms, and the smallest median of 5 consecutive
+    blocks (``best_block_median_ms``: the least disturbed estimate on a shared CPU)."""
     for _ in range(warmup):
         fn()
     ts = []
@@ -55,7 +56,10 @@ def timeit(fn: Callable[[], object], iters: int, warmup: int, cuda: bool) -> dic
             torch.cuda.synchronize()
         ts.append(1e3 * (time.perf_counter() - t0))
     q = statistics.quantiles(ts, n=10)
-    return {"median_ms": statistics.median(ts), "p10_ms": q[0], "p90_ms": q[-1], "iters": iters}
+    k = len(ts) // 5
+    chunks = [ts[i * k : (i + 1) * k] for i in range(5)] if k >= 10 else [ts]
+    return {"median_ms": statistics.median(ts), "p10_ms": q[0], "p90_ms": q[-1],
+            "best_block_median_ms": min(statistics.median(c) for c in chunks), "iters": iters}  # fmt: skip
 
 
 def random_state(m: mujoco.MjModel, B: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +106,9 @@ def timings(args, m: mujoco.MjModel) -> list[dict]:
                     r = timeit(fn, iters, args.warmup, cuda)
                     rows.append({"case": name, "dtype": dname, "batch": B, "threads": threads, **r,
                                  "per_robot_us": 1e3 * r["median_ms"] / B})  # fmt: skip
-                    print(f"{name:24s} {dname} B={B:6d} threads={threads}  median {r['median_ms']:8.3f} ms  "
-                          f"(p10 {r['p10_ms']:.3f}, p90 {r['p90_ms']:.3f})")  # fmt: skip
+                    print(f"{name:22s} {dname} B={B:5d} threads={threads}  median {r['median_ms']:7.3f} ms "
+                          f"(p10 {r['p10_ms']:.3f}, p90 {r['p90_ms']:.3f}, best block "
+                          f"{r['best_block_median_ms']:.3f})")  # fmt: skip
     d = mujoco.MjData(m)
     qpos, qvel = random_state(m, 1)
     d.qpos[:], d.qvel[:] = qpos[0], qvel[0]

@@ -225,6 +225,9 @@ def test_errors(tmp_path):
     bad.write_text(T1_XML.read_text().replace(waist, waist + ' pos="0 0 0.01"'))
     with pytest.raises(ValueError, match="joint 'Waist' has pos"):
         KinematicRobotModel(bad)
+    bad.write_text(T1_XML.read_text().replace(waist, waist + ' ref="0.1"'))
+    with pytest.raises(ValueError, match="joint 'Waist' has pos .* ref 0.1"):
+        KinematicRobotModel(bad)
 
 
 def test_pytorch_kinematics_quirks_need_the_workarounds():

@@ -40,13 +40,14 @@ pytorch-kinematics 0.10.0 quirks (MuJoCo 4.0.0) and workarounds (details: docs/R
    ``Chain`` is built (a Chain pre-multiplies offsets at construction; later edits do nothing).
 5. Offsets/axes are parsed in float32 whatever ``Chain.to(dtype)`` says (2e-8 m errors): re-read
    in float64 from the compiled MjModel by frame name before the chain is built.
-6. A hinge ``pos`` becomes ``translate(pos) R(q)`` with no translation back: nonzero joint ``pos``
-   is rejected (T1 has none).
+6. A hinge ``pos`` becomes ``translate(pos) R(q)`` with no translation back, and ``ref`` is ignored:
+   nonzero joint ``pos``/``ref`` is rejected (T1 has none).
 7. No inertials: masses, CoM offsets, inertias come from the MjModel (``body_mass/ipos/iquat/inertia``).
 8. Jacobians only for ``SerialChain`` (own FK each, chain-root frame, no floating base): the tree
    Jacobian is formed here from one ``forward_kinematics_tensor`` pass (``forward_kinematics``
    would build a ``Transform3d`` per frame).
 9. Frame indices are breadth-first, joint parameters depth-first: both mapped by name.
+10. ``get_frame_indices`` is ``lru_cache``d (device of the first call): called after ``to(device)``.
 """
 
 from __future__ import annotations
@@ -122,10 +123,11 @@ def _parse_chain(xml: str, mj: mujoco.MjModel, root: str) -> pk.Chain:
             raise ValueError(f"robot_model: chain frame {name!r} is neither a body nor a site of the MJCF")
         if frame.joint.joint_type != "fixed":
             j = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, frame.joint.name)
-            if np.any(mj.jnt_pos[j] != 0.0):  # quirk 6
+            if np.any(mj.jnt_pos[j] != 0.0) or mj.qpos0[mj.jnt_qposadr[j]] != 0.0:  # quirk 6
                 raise ValueError(
-                    f"robot_model: joint {frame.joint.name!r} has pos {mj.jnt_pos[j]}; pytorch-kinematics "
-                    "0.10 mis-models hinge anchors away from the body origin"
+                    f"robot_model: joint {frame.joint.name!r} has pos {mj.jnt_pos[j]} / ref "
+                    f"{mj.qpos0[mj.jnt_qposadr[j]]}; pytorch-kinematics 0.10 models neither an anchor "
+                    "away from the body origin nor a reference angle"
                 )
             if frame.joint.joint_type != "revolute":
                 raise ValueError(f"robot_model: joint {frame.joint.name!r} is not a hinge")
