@@ -15,7 +15,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 
-from hybridmimic_rl.control import CentroidalParams, centroidal_np, controller_inputs_mjc
+from hybridmimic_rl.control import CentroidalParams, ControllerCommand, centroidal_np, controller_inputs_mjc
 from hybridmimic_rl.control.robot_model import KinematicRobotModel, state_from_qpos_qvel
 from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, load_motion
 from hybridmimic_rl.sim.mjc import MjcBackend
@@ -134,9 +134,9 @@ def test_clip_states_match_mujoco(km, mj, clip):
 def test_batch_equals_single_and_numpy_path(mj):
     km = KinematicRobotModel(dtype=torch.float64)
     qpos, qvel = random_states(mj[0], 5, seed=8)
-    batch = km.controller_inputs_torch(**state_from_qpos_qvel(qpos, qvel))
+    batch = km.controller_inputs_torch(**state_from_qpos_qvel(qpos, qvel)).as_dict()
     for i in range(5):
-        one = km.controller_inputs(**state_from_qpos_qvel(qpos[i], qvel[i]))
+        one = km.controller_inputs(**state_from_qpos_qvel(qpos[i], qvel[i])).as_dict()
         assert set(one) == {"J", "H", "r", "m", "I_c", "xdot"} and isinstance(one["m"], float)
         for k, v in one.items():
             np.testing.assert_allclose(v, batch[k][i].numpy(), rtol=0, atol=1e-12, err_msg=k)
@@ -150,8 +150,8 @@ def test_controller_inputs_equal_mujoco_ones(mj):
     for i in range(len(qpos)):
         d.qpos[:], d.qvel[:] = qpos[i], qvel[i]
         mujoco.mj_forward(m, d)
-        ref = controller_inputs_mjc(m, d)
-        got = km.controller_inputs(**state_from_qpos_qvel(d.qpos, d.qvel))
+        ref = controller_inputs_mjc(m, d).as_dict()
+        got = km.controller_inputs(**state_from_qpos_qvel(d.qpos, d.qvel)).as_dict()
         for k in ref:
             np.testing.assert_allclose(got[k], ref[k], rtol=0, atol=1e-10, err_msg=k)
 
@@ -180,10 +180,10 @@ def test_centroidal_np_same_F_star_and_u_ff(mj, dtype, tol_F, tol_u):
             d.qpos[:], d.qvel[:] = qpos[i], qvel[i]
             mujoco.mj_forward(m, d)
             contact = c.contact[37 * i]
-            cmd = dict(xdot_cmd=rng.normal(0, 0.3, 6), u_ref=rng.normal(0, 3, NUM_JOINTS),
-                       w=np.where(contact > 0.5, 2.0, -2.0), params=params)  # fmt: skip
-            ref = centroidal_np(**controller_inputs_mjc(m, d), **cmd)
-            got = centroidal_np(**km.controller_inputs(**state_from_qpos_qvel(d.qpos, d.qvel)), **cmd)
+            cmd = ControllerCommand(xdot_cmd=rng.normal(0, 0.3, 6), u_ref=rng.normal(0, 3, NUM_JOINTS),
+                                    w=np.where(contact > 0.5, 2.0, -2.0))  # fmt: skip
+            ref = centroidal_np(controller_inputs_mjc(m, d), cmd, params)
+            got = centroidal_np(km.controller_inputs(**state_from_qpos_qvel(d.qpos, d.qvel)), cmd, params)
             e_F = np.linalg.norm(got.F_star - ref.F_star) / np.linalg.norm(ref.F_star)
             assert e_F < tol_F, f"{clip}[{i}] {dtype}: F* relative error {e_F:.2e}"
             np.testing.assert_allclose(got.u_ff, ref.u_ff, rtol=0, atol=tol_u)

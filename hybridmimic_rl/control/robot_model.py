@@ -63,6 +63,8 @@ import torch
 
 from robots.t1.constants import ANCHOR_BODY, FOOT_SITES, JOINT_NAMES, T1_XML
 
+from .types import ControllerState
+
 _Array = torch.Tensor | np.ndarray
 
 
@@ -339,11 +341,11 @@ class KinematicRobotModel:
         )
 
     # ------------------------------------------------------------------ controller inputs
-    def controller_inputs_torch(self, *state: _Array, **kw) -> dict[str, torch.Tensor]:
-        """``J, H, r, m, I_c, xdot`` (batched) as ``centroidal_torch`` takes them; args of ``compute``."""
+    def controller_inputs_torch(self, *state: _Array, **kw) -> ControllerState:
+        """The batched :class:`ControllerState` ``centroidal_torch`` takes; args of ``compute``."""
         t = self.compute(*state, **kw)
         with torch.inference_mode():
-            return dict(
+            return ControllerState(
                 J=t.foot_jac,
                 H=t.qfrc_bias,
                 r=t.foot_pos - t.com_pos[:, None],
@@ -355,9 +357,9 @@ class KinematicRobotModel:
     def controller_inputs(
         self, q_joint: _Array, base_quat: _Array, base_lin_vel: _Array, base_ang_vel: _Array,
         joint_vel: _Array, base_pos: _Array | None = None,
-    ) -> dict[str, np.ndarray | float]:  # fmt: skip
-        """One robot: the dict of ``controller_inputs_mjc`` (J, H, r, m, I_c, xdot; numpy float64)
-        from measured state (1-D arguments, conventions of ``compute``), for ``centroidal_np``."""
+    ) -> ControllerState:  # fmt: skip
+        """One robot: the :class:`ControllerState` of ``controller_inputs_mjc`` (numpy float64) from
+        measured state (1-D arguments, conventions of ``compute``), for ``centroidal_np``."""
         state = dict(
             q_joint=q_joint, joint_vel=joint_vel, base_quat=base_quat, base_lin_vel=base_lin_vel,
             base_ang_vel=base_ang_vel, base_pos=np.zeros(3) if base_pos is None else base_pos,
@@ -380,8 +382,8 @@ class KinematicRobotModel:
         out = flat.cpu().double().numpy()
         nv = self.nv
         J, rest = out[: 12 * nv].reshape(2, 6, nv), out[12 * nv :]
-        return dict(J=J, H=rest[:nv], r=rest[nv : nv + 6].reshape(2, 3), m=self.total_mass_value,
-                    I_c=rest[nv + 6 : nv + 15].reshape(3, 3), xdot=rest[nv + 15 :])  # fmt: skip
+        return ControllerState(J=J, H=rest[:nv], r=rest[nv : nv + 6].reshape(2, 3), m=self.total_mass_value,
+                               I_c=rest[nv + 6 : nv + 15].reshape(3, 3), xdot=rest[nv + 15 :])  # fmt: skip
 
 
 def state_from_qpos_qvel(qpos: _Array, qvel: _Array) -> dict[str, _Array]:
