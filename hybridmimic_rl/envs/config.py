@@ -178,6 +178,14 @@ class TerminationsCfg:
     # worlds are caught every step on the device by ``physics_failure`` either way.
     check_interval: int | None = None
 
+    def early(self) -> dict[str, TerminationTerm]:
+        """The early-termination entries, ``{name: TerminationTerm}`` in declaration order."""
+        return terms_of(self, TerminationTerm)
+
+    def names(self) -> tuple[str, ...]:
+        """Every termination the env logs: the early ones, then physics failure and time-out."""
+        return (*self.early(), "physics_failure", "time_out")
+
 
 @dataclass
 class EventsCfg:

@@ -41,7 +41,7 @@ from .commands import AdaptiveSampler, MotionTensors, RefState, relative_referen
 from .config import MimicEnvCfg
 from .layout import env_layout
 from .step_graph import StepGraph
-from .terms import TerminationTerm, obs_dim, terms_of
+from .terms import obs_dim
 
 
 def _controller_view(part: str, name: str) -> property:
@@ -103,8 +103,8 @@ class MimicEnv(VecEnv):
         self.sim.set_substep_hook(self.controller)
         self.reward_terms_active = cfg.rewards.active(cfg.is_hybrid)  # {name: RewardTerm} of this variant
         self.reward_names = tuple(self.reward_terms_active)
-        self.termination_entries = terms_of(cfg.terminations, TerminationTerm)  # BeyondMimic's early ones
-        self.termination_names = (*self.termination_entries, "physics_failure", "time_out")
+        self.termination_entries = cfg.terminations.early()  # BeyondMimic's early terminations
+        self.termination_names = cfg.terminations.names()
 
         self._episode_length = torch.zeros(N, dtype=torch.long, device=dev)
         self.phase_s = torch.zeros(N, **f32)

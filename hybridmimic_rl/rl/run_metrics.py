@@ -92,10 +92,10 @@ def column_name(tag: str) -> str:
 
 def _term_orders() -> tuple[list[str], list[str]]:
     """(reward terms in Table II order, termination terms in the env's order)."""
-    from hybridmimic_rl.envs.config import BEYONDMIMIC_TERMS, HYBRID_TERMS
-    from hybridmimic_rl.envs.mimic_env import TERMINATIONS
+    from hybridmimic_rl.envs.config import RewardsCfg, TerminationsCfg
+    from hybridmimic_rl.envs.terms import RewardTerm, terms_of
 
-    return [*BEYONDMIMIC_TERMS, *HYBRID_TERMS], list(TERMINATIONS)
+    return list(terms_of(RewardsCfg(), RewardTerm)), list(TerminationsCfg().names())
 
 
 def extra_tags(tags: Iterable[str]) -> list[str]:
