@@ -67,7 +67,9 @@ class RunnerCfg:
     experiment_name: str = "hybridmimic"
     run_name: str = ""
     logger: str = "tensorboard"
-    obs_groups: dict = field(default_factory=lambda: {"actor": ["policy"], "critic": ["policy", "critic"]})
+    # Table I: the actor reads the noisy baseline history ("policy"); the critic its own group of
+    # noise-free baseline + privileged frames, stacked the same way ("critic")
+    obs_groups: dict = field(default_factory=lambda: {"actor": ["policy"], "critic": ["critic"]})
     check_for_nan: bool = True
     # TF32 tensor-core matmuls for the actor / critic (rollout inference and PPO update) on cuda;
     # the env keeps IEEE fp32. Ours, not rsl-rl's (HybridRunner reads it).

@@ -14,7 +14,7 @@ from hybridmimic_rl.envs import events as E
 from hybridmimic_rl.motion import clip_from_trajectory
 from robots.t1 import constants as C
 
-ACTION_DIM = {"beyondmimic": 23, "hybrid": 54, "hybrid_fcs": 52, "hybrid_fcs_rtc": 52}
+ACTION_DIM = {"beyondmimic": 23, "hybrid": 54, "hybrid_fcs": 52, "hybrid_fcs_rtc": 29}  # Sec. V (i)-(iv)
 TRACKING = ("anchor_pos", "anchor_ori", "body_pos", "body_ori", "body_lin_vel", "body_ang_vel")
 BEYONDMIMIC_TERMS = (*TRACKING, "action_rate", "undesired_contacts")  # Table II, as the env computes them
 HYBRID_TERMS = ("grf", "contact_state", "torque_limit", "centroidal_acc_lin", "centroidal_acc_ang")
@@ -30,7 +30,7 @@ def test_zero_action_episode_every_variant(clip, variant):
     env = make_env(clip, variant)
     obs = env.get_observations()
     assert env.num_actions == ACTION_DIM[variant]
-    assert obs["policy"].shape == (2, 4 * (4 * 23 + 6)) and obs["critic"].shape == (2, 18)
+    assert obs["policy"].shape == (2, 4 * (4 * 23 + 6)) and obs["critic"].shape == (2, 4 * (4 * 23 + 6 + 18))
     assert env.max_episode_length == 500
     names = BEYONDMIMIC_TERMS + (HYBRID_TERMS if variant != "beyondmimic" else ())
     assert env.reward_names == names
@@ -190,3 +190,42 @@ def test_a_new_reward_and_observation_term_take_one_function_and_one_entry(clip)
     assert 0.0 < float(up) <= 0.2 * env.dt + 1e-9  # weight x dt x exp(...) of a near-upright trunk
     frame = env.get_observations()["policy"].view(2, 4, 99)[:, -1]
     torch.testing.assert_close(frame[:, 98], env.phase_s / env.motion.duration)
+
+
+def test_fcs_schedule_is_reference_foot_height():
+    """FCS (paper Fig. 4 caption): contact where the reference foot is below 0.007 m; the sole-speed
+    condition of the clip's own labels is an option (ControllerCfg.fcs_contact_speed), off."""
+    from hybridmimic_rl.motion.clip import contact_schedule
+
+    T, fps = 40, 50.0
+    t = np.arange(T) / fps
+    root = np.stack([0 * t, 0 * t, 0 * t + C.DEFAULT_BASE_HEIGHT], -1)
+    root[10:20, 2] += 0.02  # both feet 2 cm up: swing
+    root[25:35, 0] = 0.8 * (t[25:35] - t[25])  # sliding at 0.8 m/s on the floor: low but fast
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    clip = clip_from_trajectory(root, quat, np.tile(C.DEFAULT_JOINT_POS, (T, 1)), fps)
+    fcs = contact_schedule(clip)
+    assert (fcs[10:20] == 0).all() and (fcs[26:34] == 1).all() and (fcs[:9] == 1).all()
+    assert (clip.contact[26:34] == 0).all()  # the clip's own labels also ask for a slow sole
+    np.testing.assert_array_equal(contact_schedule(clip, contact_speed=0.3)[26:34], 0.0)
+    env = make_env(clip, "hybrid_fcs", events__enabled=False)
+    np.testing.assert_array_equal(env.motion.contact.numpy(), fcs)
+
+
+def test_critic_reads_clean_baseline_and_privileged_history(clip):
+    """Table I's asymmetric critic: the actor's frames carry Table III's noise, the critic's do not;
+    both are stacked over the same 4 steps."""
+    from hybridmimic_rl.envs import observations as O
+
+    env = make_env(clip, "hybrid", events__push_interval_s=(100.0, 200.0))
+    for _ in range(3):
+        obs, *_ = env.step(torch.zeros(2, env.num_actions))
+    oc = env.cfg.observations
+    clean = O.frame(env, oc.policy)
+    actor_last = obs["policy"].view(2, 4, 98)[:, -1]
+    critic_last = obs["critic"].view(2, 4, 116)[:, -1]
+    torch.testing.assert_close(critic_last[:, :98], clean)
+    torch.testing.assert_close(critic_last[:, 98:], O.frame(env, oc.critic))
+    noise = (actor_last - clean).abs()
+    assert float(noise[:, :46].max()) == 0.0 and float(noise[:, 46:].max()) > 0.0  # reference terms: no noise
+    assert bool((noise <= env.noise_half_width + 1e-6).all())

@@ -305,7 +305,7 @@ def test_policy_frame_and_history():
 
 
 @pytest.mark.parametrize(
-    "variant,dim", [("beyondmimic", 23), ("hybrid", 54), ("hybrid_fcs", 52), ("hybrid_fcs_rtc", 52)]
+    "variant,dim", [("beyondmimic", 23), ("hybrid", 54), ("hybrid_fcs", 52), ("hybrid_fcs_rtc", 29)]
 )
 def test_action_layout_and_processing(variant, dim):
     assert A.action_dim(variant) == dim
@@ -320,7 +320,10 @@ def test_action_layout_and_processing(variant, dim):
     if variant == "beyondmimic":
         assert set(out) == {"q_cmd"}
         return
-    np.testing.assert_allclose(out["u_ref"][0].numpy(), 0.2 * C.TORQUE_LIMIT, rtol=1e-6)
+    if variant == "hybrid_fcs_rtc":  # no reference-torque cost, so no u_ref action
+        assert "u_ref" not in out and A.action_slices(variant)["xdot_cmd"] == slice(23, 29)
+    else:
+        np.testing.assert_allclose(out["u_ref"][0].numpy(), 0.2 * C.TORQUE_LIMIT, rtol=1e-6)
     expect_w = [[1.0, 1.0]] * 2 if variant == "hybrid" else [[1.0, 0.0], [0.0, 1.0]]
     assert out["w"].tolist() == expect_w
     # (0.5, 0.5, 0.5) in the heading frame of a base yawed +90 deg -> world (-0.5, 0.5, 0.5)

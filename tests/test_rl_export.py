@@ -100,3 +100,21 @@ def test_metadata_errors_name_the_file(tmp_path):
     p.write_text(json.dumps({"format": "hybridmimic-deploy-1"}))
     with pytest.raises(ValueError, match="lacks 'joint_names'"):
         load_metadata(p)
+
+
+def test_fcs_rtc_has_29_actions_end_to_end(tmp_path, sway_clip_path):
+    """HybridMimic+FCS-RTC (Sec. V (iv)): no reference-torque cost, so no u_ref action: 23 joint
+    targets + 6 centroidal velocities in the env, the ONNX export, its metadata and the deploy loop."""
+    from hybridmimic_rl.eval.deploy import DeployCfg, run_deploy
+    from hybridmimic_rl.motion.library import load_motion
+
+    r = train_tiny(tmp_path, sway_clip_path, task="T1-Walk-Hybrid-FCS-RTC", iters=1)
+    assert r.env.num_actions == 29 and r.alg.get_policy().output_std.shape[-1] == 29
+    onnx_path, meta_path = export_checkpoint(tmp_path / "run" / "model_1.pt", tmp_path / "exported")
+    meta = load_metadata(meta_path)
+    assert meta["action"]["dim"] == 29 and [k for k, _ in meta["action"]["layout"]] == ["q_cmd", "xdot_cmd"]
+    assert meta["controller"]["use_rtc"] is False and meta["controller"]["fcs"] is True
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    assert sess.get_outputs()[0].shape[-1] == 29
+    res = run_deploy(onnx_path, meta_path, load_motion(sway_clip_path), DeployCfg(steps=5))
+    assert np.isfinite(res.base.pos).all() and np.allclose(res.logs["u_ref"], 0.0)

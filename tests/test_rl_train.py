@@ -33,12 +33,12 @@ def test_two_ppo_iterations_on_hybrid_task(run2):
     assert ck["infos"]["task_id"] == TASK and ck["infos"]["variant"] == "hybrid"
     assert ck["infos"]["env_cfg"]["num_envs"] == 2 and ck["infos"]["env_cfg"]["backend"] == "mjc"
     assert ck["infos"]["agent_cfg"]["actor"]["hidden_dims"] == [32, 32]
-    assert ck["infos"]["agent_cfg"]["obs_groups"] == {"actor": ["policy"], "critic": ["policy", "critic"]}
+    assert ck["infos"]["agent_cfg"]["obs_groups"] == {"actor": ["policy"], "critic": ["critic"]}
     assert ck["infos"]["env_layout"]["num_actions"] == 54
     # Asymmetric actor-critic with empirical normalisation: critic sees policy + privileged terms.
     a_in = ck["actor_state_dict"]["mlp.0.weight"].shape[1]
     c_in = ck["critic_state_dict"]["mlp.0.weight"].shape[1]
-    assert (a_in, c_in) == (4 * 98, 4 * 98 + 18)
+    assert (a_in, c_in) == (4 * 98, 4 * (98 + 18))  # critic: clean baseline + privileged, 4 frames
     assert int(ck["actor_state_dict"]["obs_normalizer.count"]) == 2 * 8 * 2
     # TensorBoard event file with the reward terms (extras["log"]).
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

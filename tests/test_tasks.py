@@ -67,7 +67,7 @@ def test_configs_follow_the_paper():
     assert d["num_steps_per_env"] == 24
     assert d["actor"]["hidden_dims"] == d["critic"]["hidden_dims"] == [1024, 512, 256, 256]
     assert d["actor"]["obs_normalization"] and d["critic"]["obs_normalization"]
-    assert d["obs_groups"] == {"actor": ["policy"], "critic": ["policy", "critic"]}
+    assert d["obs_groups"] == {"actor": ["policy"], "critic": ["critic"]}
     play, _ = tasks.get_cfgs("T1-Kick-Hybrid-FCS-RTC-Play")
     assert not play.events.enabled and not play.observations.noise and not play.terminations.enabled
     assert play.command.fixed_start_phase == 0.0
@@ -81,8 +81,9 @@ def test_every_task_constructs(clip_file):
     for task_id in tasks.list_tasks():
         env = tasks.make(task_id, num_envs=1, backend="mjc", motion=str(clip_file))
         obs = env.get_observations()
-        assert obs["policy"].shape == (1, 392) and obs["critic"].shape == (1, 18)
-        assert env.num_actions == {"beyondmimic": 23, "hybrid": 54}.get(env.variant, 52), task_id
+        assert obs["policy"].shape == (1, 392) and obs["critic"].shape == (1, 4 * 116)
+        dims = {"beyondmimic": 23, "hybrid": 54, "hybrid_fcs": 52, "hybrid_fcs_rtc": 29}
+        assert env.num_actions == dims[env.variant], task_id
         if task_id.endswith("-Play"):
             assert env.phase_s.tolist() == [0.0]
 

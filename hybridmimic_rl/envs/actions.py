@@ -8,7 +8,9 @@ variant            action                                                 size
 =================  =====================================================  ==========
 beyondmimic        ``q_cmd``                                              23
 hybrid             ``q_cmd | u_ref | w | xdot_cmd``                       23+23+2+6
-hybrid_fcs(_rtc)   ``q_cmd | u_ref | xdot_cmd`` (w from the reference)    23+23+6
+hybrid_fcs         ``q_cmd | u_ref | xdot_cmd`` (w from the reference)    23+23+6
+hybrid_fcs_rtc     ``q_cmd | xdot_cmd`` (no reference-torque cost, so     23+6
+                   no ``u_ref``: paper Sec. V (iv))
 =================  =====================================================  ==========
 
 Scales (``ActionsCfg``; ours, the paper gives none):
@@ -41,7 +43,9 @@ def action_terms(variant: str | Variant) -> tuple[tuple[str, int], ...]:
     v = get_variant(variant)
     if not v.hybrid:
         return (("q_cmd", n),)
-    return (("q_cmd", n), ("u_ref", n)) + ((("w", 2),) if v.learned_contact else ()) + (("xdot_cmd", 6),)
+    u_ref = (("u_ref", n),) if v.reference_torque_cost else ()  # u_ref only acts through that cost
+    w = (("w", 2),) if v.learned_contact else ()
+    return (("q_cmd", n), *u_ref, *w, ("xdot_cmd", 6))
 
 
 def action_slices(variant: str | Variant) -> dict[str, slice]:
@@ -114,7 +118,8 @@ def process_actions(
     out = {"q_cmd": s.q_offset + s.q_scale * a[:, sl["q_cmd"]]}
     if not variant.hybrid:
         return out
-    out["u_ref"] = s.u_scale * a[:, sl["u_ref"]]
+    if "u_ref" in sl:
+        out["u_ref"] = s.u_scale * a[:, sl["u_ref"]]
     if "w" in sl:
         out["w"] = s.w_scale * a[:, sl["w"]] + s.w_offset
     else:

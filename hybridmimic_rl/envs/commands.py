@@ -40,7 +40,8 @@ class RefState:
 class MotionTensors:
     """A clip on the env's device; ``sample(t)`` gives the reference state at times ``t (N,)`` s."""
 
-    def __init__(self, clip, device: torch.device) -> None:
+    def __init__(self, clip, device: torch.device, contact: np.ndarray | None = None) -> None:
+        """``contact (T, 2)``: the contact labels ``sample`` returns (default: the clip's own)."""
         names = tuple(clip.joint_names)
         if names != C.JOINT_NAMES:
             missing = sorted(set(C.JOINT_NAMES) - set(names))
@@ -77,7 +78,10 @@ class MotionTensors:
         self._nquat = int(np.prod(self._shapes["body_quat_w"]))  # the quaternions are the last columns
         for name, x in self._split(self._frames).items():
             setattr(self, name, x)
-        self.contact = t(clip.contact)
+        self.contact = t(clip.contact if contact is None else contact)
+        if tuple(self.contact.shape) != (T, 2):
+            shape = tuple(self.contact.shape)
+            raise ValueError(f"motion contact labels must have shape ({T}, 2), got {shape}")
 
     def _split(self, rows: torch.Tensor) -> dict[str, torch.Tensor]:
         out, c = {}, 0

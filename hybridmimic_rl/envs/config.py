@@ -150,6 +150,11 @@ class ControllerCfg:
     K_ang: float = 0.02
     fcs_w_contact: float = 1.0
     fcs_w_swing: float = 0.0
+    # FCS contact schedule (paper Fig. 4 caption): the reference foot is "in contact" below this
+    # height (lowest point of the foot box); with fcs_contact_speed (m/s) also only while its sole
+    # moves slower than that (ours, off by default)
+    fcs_contact_height: float = 0.007  # m
+    fcs_contact_speed: float | None = None
     # "auto": the fused graph-capturable Warp kernel on warp+cuda, torch otherwise; "warp" forces the
     # kernel on the warp backend (any device), "torch" forces the torch controller.
     kernel: str = "auto"

@@ -17,7 +17,8 @@ def env_layout(env) -> dict:
     }
     actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist())
     if env.cfg.is_hybrid:
-        actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)
+        if "u_ref" in actions:
+            actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)
         actions["xdot_cmd"].update(scale=s.xdot_scale.tolist(), offset=0.0, frame="base_heading")
         if "w" in actions:
             actions["w"].update(scale=s.w_scale, offset=s.w_offset)
@@ -53,7 +54,15 @@ def env_layout(env) -> dict:
                 "frame": {k: [v.start, v.stop] for k, v in pol.items()},
                 "joint_pos_relative_to_default": True,
             },
-            "critic": {k: [v.start, v.stop] for k, v in obs_slices(oc.critic).items()},
+            "critic": {
+                "history": oc.history,
+                "order": "oldest_first",
+                "frame_dim": obs_dim(oc.policy) + obs_dim(oc.critic),
+                "frame": {**{k: [v.start, v.stop] for k, v in pol.items()},
+                          **{k: [v.start + obs_dim(oc.policy), v.stop + obs_dim(oc.policy)]
+                             for k, v in obs_slices(oc.critic).items()}},
+                "noise_free": True,
+            },
         },
         "policy_dt": env.dt,
         "physics_dt": env.cfg.physics_dt,

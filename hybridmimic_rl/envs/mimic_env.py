@@ -72,7 +72,13 @@ class MimicEnv(VecEnv):
         self.sim = make_backend(cfg.backend, cfg.num_envs, device=cfg.device, **cfg.backend_cfg)
         self.device = self.sim.device
         dev, N = self.device, self.num_envs
-        self.motion = MotionTensors(clip, dev)
+        schedule = None
+        if cfg.uses_fcs:  # the fixed contact schedule: reference foot height (paper Fig. 4 caption)
+            from hybridmimic_rl.motion.clip import contact_schedule
+
+            cc = cfg.controller
+            schedule = contact_schedule(clip, cc.fcs_contact_height, cc.fcs_contact_speed)
+        self.motion = MotionTensors(clip, dev, schedule)
         self.gen = torch.Generator(device=dev)
         self.gen.manual_seed(cfg.seed)
         self.sampler = AdaptiveSampler(self.motion.duration, cfg.command, dev, self.gen)
@@ -121,7 +127,10 @@ class MimicEnv(VecEnv):
         self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
         self._backend_failed = torch.zeros(N, dtype=torch.bool, device=dev)  # graph mode: next step fails
         self.ref_contact = torch.zeros(N, 2, **f32)  # reference contact labels at the current phase
-        self.history = O.History(N, cfg.observations.history, obs_dim(cfg.observations.policy), dev)
+        oc = cfg.observations
+        self.history = O.History(N, oc.history, obs_dim(oc.policy), dev)  # actor: noisy baseline frames
+        # critic (Table I): noise-free baseline + privileged frames, stacked like the actor's
+        self.critic_history = O.History(N, oc.history, obs_dim(oc.policy) + obs_dim(oc.critic), dev)
         self.noise_half_width = O.noise_half_width(cfg.observations.policy, dev)
         self.env_origin = torch.zeros(N, 3, **f32)
 
@@ -182,7 +191,8 @@ class MimicEnv(VecEnv):
         )
         c.cmd.q_cmd.copy_(cmd["q_cmd"])
         if self.cfg.is_hybrid:
-            c.cmd.u_ref.copy_(cmd["u_ref"])
+            if "u_ref" in cmd:  # -RTC has no u_ref action (it stays 0 and has no cost weight)
+                c.cmd.u_ref.copy_(cmd["u_ref"])
             c.cmd.w.copy_(cmd["w"])
             c.cmd.xdot_cmd.copy_(cmd["xdot_cmd"])
             if self.cfg.events.enabled:
@@ -350,16 +360,22 @@ class MimicEnv(VecEnv):
                               qvel.clone() if qvel is self.sim.qvel else qvel)  # fmt: skip
         if any_done:
             self._update_reference()
-            self.history.fill_masked(done, O.frame(self, self.cfg.observations.policy))
+            oc = self.cfg.observations
+            clean = O.frame(self, oc.policy)
+            self.history.fill_masked(done, clean)
+            self.critic_history.fill_masked(done, torch.cat([clean, O.frame(self, oc.critic)], dim=-1))
 
     def _compute_obs(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy, critic) observations; ``policy`` is a view of the history buffer."""
+        """(policy, critic) observations, views of the two history buffers: the actor's baseline
+        frames with Table III's noise, the critic's noise-free baseline + privileged frames."""
         oc = self.cfg.observations
-        frame = O.frame(self, oc.policy)
+        clean = O.frame(self, oc.policy)
+        noisy = clean
         if oc.noise and self.cfg.events.enabled:
-            frame = O.add_uniform_noise(frame, self.noise_half_width, self.gen)
-        self.history.push(frame)
-        return self.history.flat(), O.frame(self, oc.critic)
+            noisy = O.add_uniform_noise(clean, self.noise_half_width, self.gen)
+        self.history.push(noisy)
+        self.critic_history.push(torch.cat([clean, O.frame(self, oc.critic)], dim=-1))
+        return self.history.flat(), self.critic_history.flat()
 
     # ------------------------------------------------------------------ viewer / exporter
     F_star = _controller_view("out", "F_star")

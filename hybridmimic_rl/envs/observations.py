@@ -12,12 +12,15 @@ the last ``history`` frames stacked oldest first: ``(N, history * 98)``; after a
 history is filled with the reset frame. Noise (Table III, uniform) is added to ``v_B``,
 ``omega_B``, ``q``, ``qd`` of the actor frame only.
 
-Critic group ``"critic"`` (privileged, current step, 18 values)::
+Critic group ``"critic"``: per frame the noise-free baseline frame (98) followed by the privileged
+terms (18 values)::
 
     [p_ref (3) | p (3) | R_ref[:, :2] (6) | R[:, :2] (6)]
 
-positions relative to the env origin (each world is its own scene, origin 0). The critic also
-sees ``"policy"`` through ``obs_groups = {"critic": ["policy", "critic"]}``.
+positions relative to the env origin (each world is its own scene, origin 0); stacked like the
+actor's, ``(N, history * 116)``. Table I: "the critic has both the baseline and privileged
+observation"; a privileged critic reads clean values, so the actor's Table III noise is not in
+its frames. The actor does not see this group (``obs_groups = {"critic": ["critic"]}``).
 """
 
 from __future__ import annotations

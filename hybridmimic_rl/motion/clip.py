@@ -120,6 +120,20 @@ def contact_labels(
     return (low & slow).astype(np.float64)
 
 
+def contact_schedule(
+    clip: MotionClip, contact_height: float = DEFAULT_CONTACT_HEIGHT, contact_speed: float | None = None
+) -> np.ndarray:
+    """``(T, 2)`` float 0/1 contact labels of a clip, recomputed from its root pose and joint angles
+    (MuJoCo FK): a foot is in contact where the lowest point of its collision box is below
+    ``contact_height`` and, if ``contact_speed`` is given, its sole-site speed is below it. The
+    fixed contact schedule (FCS) of the paper is height only: "the reference motion has a foot
+    height below 0.007 m" (Fig. 4 caption); the clip's own ``contact`` field also asks for a slow
+    sole (``DEFAULT_CONTACT_SPEED``)."""
+    fk = forward_kinematics(clip.root_pos_w, clip.root_quat_w, np.asarray(clip.joint_pos, dtype=np.float64))
+    speed = np.inf if contact_speed is None else float(contact_speed)
+    return contact_labels(fk.foot_min_z, finite_diff(fk.sole_pos_w, 1.0 / clip.fps), contact_height, speed)
+
+
 def reorder_joints(
     joint_pos: np.ndarray,
     src_names: tuple[str, ...] | list[str],

@@ -105,6 +105,8 @@ def deploy_metadata(ckpt: dict) -> dict:
             "fcs": spec.fixed_contact_schedule,
             "fcs_w_contact": float(ctl_cfg.get("fcs_w_contact", 1.0)),
             "fcs_w_swing": float(ctl_cfg.get("fcs_w_swing", 0.0)),
+            "fcs_contact_height": float(ctl_cfg.get("fcs_contact_height", 0.007)),
+            "fcs_contact_speed": ctl_cfg.get("fcs_contact_speed"),
         }
     if meta["action"]["dim"] != actor_num_actions(ckpt):
         raise ValueError(
