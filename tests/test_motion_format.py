@@ -10,6 +10,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from hybridmimic_rl.math.quat_np import quat_error_magnitude as quat_angle
+from hybridmimic_rl.math.quat_np import quat_exp
 from hybridmimic_rl.motion import (
     JointLimitWarning,
     MotionFormatError,
@@ -20,7 +22,7 @@ from hybridmimic_rl.motion import (
     save_clip,
 )
 from hybridmimic_rl.motion.clip import contact_labels
-from hybridmimic_rl.motion.fk import forward_kinematics, load_model, quat_angle, quat_exp
+from hybridmimic_rl.motion.fk import forward_kinematics, load_model
 from hybridmimic_rl.motion.library import (
     BUILTIN_DURATIONS,
     BUILTIN_MOTIONS,

@@ -8,8 +8,9 @@ import pickle
 import numpy as np
 import pytest
 
+from hybridmimic_rl.math.quat_np import quat_error_magnitude as quat_angle
+from hybridmimic_rl.math.quat_np import quat_exp
 from hybridmimic_rl.motion import MotionFormatError, clip_from_trajectory, load_clip, save_clip
-from hybridmimic_rl.motion.fk import quat_angle, quat_exp
 from hybridmimic_rl.motion.importers import (
     UnsafePickleError,
     convert,
@@ -34,7 +35,7 @@ def root_pos(t):
 
 
 def root_quat(t):  # constant-rate rotation about a fixed world axis, from Q0
-    from hybridmimic_rl.motion.fk import quat_mul
+    from hybridmimic_rl.math.quat_np import quat_mul
 
     return quat_mul(quat_exp(OMEGA * t[:, None] * AXIS), Q0)
 

@@ -94,22 +94,34 @@ def projected_gravity(q: np.ndarray) -> np.ndarray:
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, angle in [0, pi]) of a unit quaternion, ``(..., 3)``."""
-    q = normalize(q)
-    q = np.where(q[..., :1] < 0, -q, q)  # shortest rotation
-    vn = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(vn, q[..., :1])
-    scale = np.where(vn > 1e-12, angle / np.maximum(vn, 1e-12), 2.0)
-    return q[..., 1:] * scale
+    """Rotation vector (axis * angle, ``(..., 3)``) of unit quaternions, shortest arc."""
+    q = np.asarray(q, dtype=np.float64)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    # angle / s -> 2 / w as s -> 0 (series of 2 atan2(s, w) / s)
+    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0 / np.maximum(q[..., 0], 1e-300))
+    return v * scale[..., None]
 
 
 def quat_exp(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a rotation vector, ``(..., 4)``."""
+    """Unit quaternion of a rotation vector ``(..., 3)``."""
     rotvec = np.asarray(rotvec, dtype=np.float64)
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    angle = np.linalg.norm(rotvec, axis=-1)
     half = 0.5 * angle
-    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-12), 0.5)
-    return np.concatenate([np.cos(half), rotvec * k], axis=-1)
+    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle**2 / 48.0)
+    return np.concatenate([np.cos(half)[..., None], rotvec * k[..., None]], axis=-1)
+
+
+def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """SciPy / Isaac-style ``xyzw`` to MuJoCo's ``wxyz``."""
+    return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
+
+
+def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """MuJoCo's ``wxyz`` to ``xyzw``."""
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
 
 def matrix_to_quat(R: np.ndarray) -> np.ndarray:

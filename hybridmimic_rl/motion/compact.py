@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import wxyz_to_xyzw
+
 from .clip import MotionClip, validate_clip
-from .fk import wxyz_to_xyzw
 
 
 def save_compact(clip: MotionClip, path: str | Path) -> Path:

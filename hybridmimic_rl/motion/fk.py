@@ -14,6 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import quat_conj, quat_log, quat_mul
 from robots.t1.constants import BODY_NAMES, FOOT_GEOMS, FOOT_SITES, JOINT_NAMES, T1_XML
 
 
@@ -91,59 +92,6 @@ def forward_kinematics(
             xmat = data.geom_xmat[geom_ids[k]].reshape(3, 3)
             foot_z[t, k] = box_lowest_z(data.geom_xpos[geom_ids[k]], xmat, half[k])
     return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z)
-
-
-# ---------------------------------------------------------------- quaternion helpers (wxyz)
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a ⊗ b`` of ``(..., 4)`` wxyz quaternions."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_log(q: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle, ``(..., 3)``) of unit quaternions, shortest arc."""
-    q = np.where(q[..., :1] < 0.0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, q[..., 0])
-    # angle / s -> 2 / w as s -> 0 (series of 2 atan2(s, w) / s)
-    scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0 / np.maximum(q[..., 0], 1e-300))
-    return v * scale[..., None]
-
-
-def quat_exp(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternion of a rotation vector ``(..., 3)``."""
-    angle = np.linalg.norm(rotvec, axis=-1)
-    half = 0.5 * angle
-    k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5 - angle**2 / 48.0)
-    return np.concatenate([np.cos(half)[..., None], rotvec * k[..., None]], axis=-1)
-
-
-def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad) between unit quaternions ``a`` and ``b``."""
-    d = np.abs(np.sum(a * b, axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
-
-
-def xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
-    return np.concatenate([q[..., 3:4], q[..., :3]], axis=-1)
-
-
-def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
 
 def finite_diff(x: np.ndarray, dt: float) -> np.ndarray:

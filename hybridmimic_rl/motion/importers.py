@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import xyzw_to_wxyz
 from robots.t1.constants import JOINT_NAMES
 
 from .clip import (
@@ -43,7 +44,6 @@ from .clip import (
     load_clip,
     save_clip,
 )
-from .fk import xyzw_to_wxyz
 from .resample import POLICY_FPS, resample_clip, resample_trajectory
 
 CSV_DEFAULT_FPS = 30.0

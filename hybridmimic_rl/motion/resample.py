@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import quat_conj, quat_exp, quat_log, quat_mul
 from robots.t1.constants import JOINT_NAMES
 
 from .clip import MotionClip, MotionFormatError, clip_from_trajectory, normalize_root_quats
-from .fk import quat_conj, quat_exp, quat_log, quat_mul
 
 POLICY_FPS = 50.0
 MIN_RATE = 1.0  # Hz: the slowest frame rate a clip or a command-line rate may have

@@ -34,6 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from hybridmimic_rl.math.quat_np import matrix_to_quat
 from hybridmimic_rl.motion.bvh import BVHMotion, forward_kinematics, parse_bvh
 from hybridmimic_rl.motion.ik import FrameSpec, IKConfig, WholeBodyIK
 from hybridmimic_rl.motion.resample import check_frame_count, check_rate
@@ -187,13 +188,6 @@ def frame_from_axes(left: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.stack([fwd, left, up], axis=-1)
 
 
-def mat_to_quat(R: np.ndarray) -> np.ndarray:
-    out = np.empty(R.shape[:-2] + (4,))
-    for i in np.ndindex(R.shape[:-2]):
-        mujoco.mju_mat2Quat(out[i], R[i].reshape(-1))
-    return out
-
-
 def stance_labels(kp: dict[str, np.ndarray], fps: float) -> np.ndarray:
     """``(T,2)`` bool human foot contacts: ankle or toe low (above its stance level) and slow."""
     T = kp["hips"].shape[0]
@@ -292,7 +286,7 @@ def solve(tg: dict[str, np.ndarray], iters: int = 8) -> np.ndarray:
     q0[:3] = tg["pelvis"][0] + np.array([-0.0625, 0.0, 0.1155])
     ik = WholeBodyIK(cfg, q0=q0)
     T = tg["pelvis"].shape[0]
-    qp, qt = mat_to_quat(tg["pelvis_R"]), mat_to_quat(tg["trunk_R"])
+    qp, qt = matrix_to_quat(tg["pelvis_R"]), matrix_to_quat(tg["trunk_R"])
     lq = yaw_pitch_quat(tg["l_yaw"], tg["l_pitch"])
     rq = yaw_pitch_quat(tg["r_yaw"], tg["r_pitch"])
     out = np.empty((T, ik.model.nq))

@@ -24,22 +24,14 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from hybridmimic_rl.math.quat_np import quat_apply, wxyz_to_xyzw
 from robots.t1.constants import BODY_NAMES, FOOT_BODIES
 
 from .clip import MotionClip
-from .fk import load_model, quat_mul
+from .fk import load_model
 from .library import load_motion
 
 ROBOT = "world/robot"
-
-
-def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
-    return np.concatenate([q_wxyz[..., 1:], q_wxyz[..., :1]], axis=-1)
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    qv = np.concatenate([[0.0], v])
-    return quat_mul(quat_mul(q, qv), q * np.array([1.0, -1.0, -1.0, -1.0]))[1:]
 
 
 def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> None:
@@ -53,14 +45,15 @@ def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> None:
         rgba = (np.asarray(model.geom_rgba[g]) * 255).astype(np.uint8)
         gtype = model.geom_type[g]
         if gtype == mujoco.mjtGeom.mjGEOM_BOX:
-            arch = rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=[_xyzw(quat)], colors=[rgba])
+            q_xyzw = [wxyz_to_xyzw(quat)]
+            arch = rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=q_xyzw, colors=[rgba])
         elif gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            start = pos + _rotate(quat, np.array([0.0, 0.0, -size[1]]))  # rerun: capsule starts at origin, +z
+            start = pos + quat_apply(quat, np.array([0.0, 0.0, -size[1]]))  # rerun: capsule from origin, +z
             arch = rr.Capsules3D(
                 lengths=[2 * size[1]],
                 radii=[size[0]],
                 translations=[start],
-                quaternions=[_xyzw(quat)],
+                quaternions=[wxyz_to_xyzw(quat)],
                 colors=[rgba],
             )
         elif gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
@@ -81,7 +74,7 @@ def log_clip(rec: rr.RecordingStream, clip: MotionClip) -> None:
             f"{ROBOT}/{name}",
             indexes=index,
             columns=rr.Transform3D.columns(
-                translation=clip.body_pos_w[:, b], quaternion=_xyzw(clip.body_quat_w[:, b])
+                translation=clip.body_pos_w[:, b], quaternion=wxyz_to_xyzw(clip.body_quat_w[:, b])
             ),
         )
     for k, side in enumerate(("left", "right")):

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from hybridmimic_rl.math.quat_np import quat_to_matrix
+from hybridmimic_rl.math.quat_np import quat_to_matrix, wxyz_to_xyzw
 from robots.t1 import constants as C
 
 ROBOT_COLOR = (150, 155, 165, 255)
@@ -40,11 +40,6 @@ class GeomSpec:
     size: tuple[float, ...]
     pos: tuple[float, float, float]
     quat_wxyz: tuple[float, float, float, float]
-
-
-def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)
 
 
 def geoms_from_model(model: mujoco.MjModel) -> list[GeomSpec]:
