@@ -52,8 +52,8 @@ class CentroidalWarp:
     ``layout``: ``"fused"`` (default: one kernel, one thread per world), ``"split"`` (three
     kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``) or ``"split_rhs"`` (four
     kernels: 90 / 7 / 1 / 23). ``block_dim``: CUDA threads per block of every launch (default 64:
-    fused at 64 took 0.043 ms per tick against 0.109 at Warp's usual 256, H100, 8192 worlds,
-    faster than either split layout; docs/PERF.md).
+    small blocks spread 8192 one-thread worlds over all SMs, where Warp's usual 256 leaves most
+    idle; the measured layouts and block sizes are in docs/PERF.md, "Centroidal controller").
     """
 
     def __init__(

@@ -160,8 +160,8 @@ class ControllerCfg:
     kernel: str = "auto"
     # layout of the Warp kernels (``CentroidalWarp``): "split" (assemble / solve / torque kernels,
     # many threads per world), "split_rhs" (the 7 solves in parallel too) or "fused" (one thread
-    # per world); block_dim: CUDA threads per block. Measured on an H100 at 8192 envs (docs/PERF.md):
-    # fused 0.109 / 0.043 / 0.043 ms per tick at block_dim 256 / 64 / 32, split 0.061, split_rhs 0.066
+    # per world); block_dim: CUDA threads per block. The defaults are the fastest measured
+    # (docs/PERF.md, "Controller")
     warp_layout: str = "fused"
     warp_block_dim: int = 64
 

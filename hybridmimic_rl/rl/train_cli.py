@@ -43,7 +43,7 @@ CPU_PROFILE: dict[str, str] = {
     "actor.hidden_dims": "[256,128,128]",
     "critic.hidden_dims": "[256,128,128]",
     # One minibatch of 64 x 24 = 1536 samples: with 4 minibatches of 384 the noisy small-batch steps
-    # drive the adaptive learning rate to its 1e-5 floor (measured: 1e-5 vs 3e-4 after 40 iterations).
+    # drive the adaptive learning rate to its 1e-5 floor (docs/USAGE.md, "Training").
     "algorithm.num_mini_batches": "1",
     # Exploration noise std 0.3 instead of 1: at std 1 over 54 action dimensions the action-rate and
     # torque-limit penalties of the noise outweigh the tracking terms (the step reward is negative).
@@ -54,8 +54,7 @@ CPU_PROFILE: dict[str, str] = {
 # the embedded default task: the arm-wave clip (a standing robot, stable open loop) with the joint
 # action scale x 10 (0.14-0.6 rad per unit instead of BeyondMimic's 0.014-0.06 for the T1, so that
 # std-0.3 exploration moves the arms visibly) and no entropy bonus (without a usable gradient it
-# only widens the noise). Measured against a frozen policy (docs/USAGE.md): falls per 1k steps
-# below it from ~100 iterations, tracking above it from ~150; after 250: 3.6 vs 8.2, 0.0554 vs 0.0527.
+# only widens the noise). Its learning, measured against a frozen policy, is in docs/USAGE.md.
 CPU_DEMO: dict[str, str] = {
     "env.actions.joint_pos_scale": "[" + ",".join(f"{10 * s:.6g}" for s in C.ACTION_SCALE_BEYONDMIMIC) + "]",
     "algorithm.entropy_coef": "0.0",

@@ -291,7 +291,7 @@ class WarpBackend:
         ignored) and zero time, warm start, controls, applied forces and contact outputs
         (``K.masked_reset_kernel``); then one step1 for all worlds. On cuda the kernel + step1 are
         one captured CUDA graph reading persistent input buffers (mujoco_warp's own
-        ``reset_data`` builds its kernels on every call: ~5 ms of host time per reset). Values
+        ``reset_data`` builds its kernels on every call: host time per reset, docs/PERF.md). Values
         are not validated on the host: a non-finite state shows up in ``check()`` and in the
         env's physics-failure termination of the next step."""
         check_masked_state(self, mask, qpos, qvel)
