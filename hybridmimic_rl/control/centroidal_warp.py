@@ -53,7 +53,7 @@ class CentroidalWarp:
     kernels with 90 / 1 / 23 threads per world, see ``warp_kernels``) or ``"split_rhs"`` (four
     kernels: 90 / 7 / 1 / 23). ``block_dim``: CUDA threads per block of every launch (default 64:
     small blocks spread 8192 one-thread worlds over all SMs, where Warp's usual 256 leaves most
-    idle; the measured layouts and block sizes are in docs/PERF.md, "Centroidal controller").
+    idle; the measured layouts and block sizes are in docs/PERF.md, "Controller").
     """
 
     def __init__(
