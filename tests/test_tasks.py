@@ -1,4 +1,4 @@
-"""Task registry: ids, configs (Table IV), construction of every task, errors."""
+"""Task registry: ids (one per clip and variant), configs (Table IV), construction, errors."""
 
 from __future__ import annotations
 
@@ -11,11 +11,29 @@ import torch
 
 import tasks
 from hybridmimic_rl.motion import clip_from_trajectory, save_clip
+from hybridmimic_rl.motion.library import mocap_motions
 from hybridmimic_rl.rl.config import runner_dict
 from robots.t1 import constants as C
 
-MOTIONS = ("Walk", "Sidestep", "Backstep", "Kick", "WalkToKneel", "RunCircle", "Jump", "ArmWave")
+# the paper's seven motions (+ ArmWave, the CPU profile's clip) keep their names and built-in clips
+PAPER = {
+    "Walk": "walk",
+    "Sidestep": "sidestep",
+    "Backstep": "backstep",
+    "Kick": "kick",
+    "WalkToKneel": "walk_to_kneel",
+    "RunCircle": "run_circle",
+    "Jump": "jump",
+    "ArmWave": "arm_wave",
+}
+MOCAP_PRESENT = ("BackstepCMU", "JumpCMU", "KickCMU", "RunCircleCMU", "SidestepCMU", "WalkCMU")
 VARIANTS = ("BeyondMimic", "Hybrid", "Hybrid-FCS", "Hybrid-FCS-RTC")
+
+
+def mocap_name(stem: str) -> str:
+    """``run_circle_cmu`` -> ``RunCircleCMU`` (the documented rule, written out independently)."""
+    *motion, source = stem.split("_")
+    return "".join(p.capitalize() for p in motion) + source.upper()
 
 
 @pytest.fixture(scope="module")
@@ -33,11 +51,17 @@ def clip_file(tmp_path_factory):
     return save_clip(clip, tmp_path_factory.mktemp("clips") / "tiny.npz")
 
 
-def test_ids():
+def test_ids_one_per_clip_and_variant():
+    expected = dict(PAPER) | {mocap_name(m): m for m in mocap_motions()}
+    assert set(MOCAP_PRESENT) <= set(expected)  # at least these mocap clips are committed
     ids = tasks.list_tasks()
-    base = [f"T1-{m}-{v}" for m in MOTIONS for v in VARIANTS]
-    assert len(ids) == 64 and len(set(ids)) == 64  # 8 motions x 4 variants x {train, play}
+    base = [f"T1-{m}-{v}" for m in expected for v in VARIANTS]
+    assert len(ids) == len(set(ids)) == 8 * len(expected)  # clips x 4 variants x {train, play}
     assert set(ids) == set(base) | {b + "-Play" for b in base}
+    for name, motion in expected.items():  # the clip each task tracks
+        for task_id in (f"T1-{name}-Hybrid", f"T1-{name}-BeyondMimic-Play"):
+            assert tasks.get_cfgs(task_id)[0].command.motion == motion, task_id
+    assert tasks.MOTIONS == expected
     out = subprocess.run([sys.executable, "-m", "tasks"], capture_output=True, text=True, check=True).stdout
     assert out.split() == ids
 
@@ -45,8 +69,8 @@ def test_ids():
 def test_unknown_id_lists_close_matches():
     with pytest.raises(KeyError, match="did you mean T1-Kick-Hybrid"):
         tasks.get_cfgs("T1-Kick-Hybird")
-    with pytest.raises(KeyError, match="unknown task id"):
-        tasks.make("Humanoid-v4")
+    with pytest.raises(KeyError, match="unknown task 'CartPole-v1'.*ext=MODULE"):
+        tasks.make("CartPole-v1")  # a gymnasium env, not a task
 
 
 def test_configs_follow_the_paper():
@@ -77,14 +101,18 @@ def test_configs_follow_the_paper():
     assert b.rewards.grf.weight == 0.15  # fresh configs, no shared state
 
 
-def test_every_task_constructs(clip_file):
-    for task_id in tasks.list_tasks():
-        env = tasks.make(task_id, num_envs=1, backend="mjc", motion=str(clip_file))
-        obs = env.get_observations()
-        assert obs["policy"].shape == (1, 392) and obs["critic"].shape == (1, 18)
-        assert env.num_actions == {"beyondmimic": 23, "hybrid": 54}.get(env.variant, 52), task_id
-        if task_id.endswith("-Play"):
-            assert env.phase_s.tolist() == [0.0]
+@pytest.mark.parametrize("play", ["", "-Play"])
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_tasks_construct(clip_file, variant, play):
+    """Each variant, train and Play (the other clips: the spec / config round trip of test_tasks_gym)."""
+    task_id = f"T1-Kick-{variant}{play}"
+    env = tasks.make(task_id, num_envs=1, backend="mjc", motion=str(clip_file))
+    obs = env.get_observations()
+    assert obs["policy"].shape == (1, 392) and obs["critic"].shape == (1, 18)
+    assert env.num_actions == {"beyondmimic": 23, "hybrid": 54}.get(env.variant, 52), task_id
+    assert env.spec.id == task_id and env.unwrapped is env
+    if play:
+        assert env.phase_s.tolist() == [0.0]
 
 
 def test_overrides_and_errors(clip_file):

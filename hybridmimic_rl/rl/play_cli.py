@@ -1,7 +1,8 @@
 """``python play.py --checkpoint PATH``: run a policy in the Play twin of its task and log to rerun.
 
 The task comes from the checkpoint (``<task>-Play``: no randomisation, no early termination, phase
-0), ``--task`` overrides it (same variant and motion required). The env fields that shape the
+0), ``--task`` overrides it (same variant and motion required); ``--import MODULE`` first imports
+a module that registers tasks of its own (a user's task). The env fields that shape the
 policy's inputs/outputs (variant, actions, controller, observations.history, decimation,
 physics_dt, command.motion) are taken from the checkpoint so a run trained with overrides plays
 with the same ones. Headless runs save an ``.rrd`` (default ``<checkpoint dir>/play.rrd``).
@@ -100,6 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--task", default=None, help="task id (default: <checkpoint task>-Play)")
+    p.add_argument(
+        "--import", dest="imports", action="append", default=[], metavar="MODULE",
+        help="import a module that registers its own tasks first (dotted name or .py path; repeatable)",
+    )  # fmt: skip
     p.add_argument("--backend", default=None, choices=["mjc", "warp"])
     p.add_argument("--device", default=None)
     p.add_argument("--steps", type=int, default=None, help="policy steps (default: one episode)")
@@ -110,6 +115,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--serve", action="store_true", help="serve the rerun web viewer")
     p.add_argument("--export", action="store_true", help="also export ONNX + metadata next to the checkpoint")
     a = p.parse_args(argv)
+    try:  # TaskRegistrationError (a ValueError): a bad --import module or $HYBRIDMIMIC_CLIPS folder
+        import tasks
+
+        tasks.import_modules(a.imports)
+    except ValueError as e:
+        p.error(str(e))
     from hybridmimic_rl.rl.checkpoint import CheckpointError
 
     try:

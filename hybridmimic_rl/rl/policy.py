@@ -18,7 +18,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
-from hybridmimic_rl.rl.checkpoint import base_task, check_compatible, load_checkpoint
+from hybridmimic_rl.rl.checkpoint import CheckpointError, base_task, check_compatible, load_checkpoint
 
 RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt")
 
@@ -53,7 +53,10 @@ def policy_env_cfg(
 
     infos = ckpt["infos"]
     task = task or base_task(infos["task_id"]) + "-Play"
-    env_cfg, _ = tasks.get_cfgs(task)
+    try:  # through the gymnasium registry (a user's task: its module imported first, play.py --import)
+        env_cfg, _ = tasks.get_cfgs(task)
+    except tasks.UnknownTaskError as e:
+        raise CheckpointError(f"checkpoint task {infos['task_id']!r}: {e}") from None
     check_compatible(ckpt, task, env_cfg.variant)
     plain = infos["env_cfg"]
     restore_fields(env_cfg, plain, RESTORED_FIELDS)

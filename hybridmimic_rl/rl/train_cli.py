@@ -1,7 +1,9 @@
 """``python train.py task=T1-Kick-Hybrid key=value ...``: option parsing and the training run.
 
 Keys (top level): ``task num_envs device backend max_iterations seed run_name logger resume
-save_interval experiment_name log_root distributed dist_backend print_block``; ``env.<field>``
+save_interval experiment_name log_root distributed dist_backend print_block``, ``ext`` (alias
+``import``: a module that registers tasks of its own, a dotted name or a ``.py`` path, imported
+before the task is looked up in the gymnasium registry); ``env.<field>``
 sets a field of the task's env config (``MimicEnvCfg``), any other dotted key a field of the
 agent (runner/PPO) config, e.g. ``algorithm.learning_rate=3e-4``, ``actor.hidden_dims=[256,128]``
 or ``num_steps_per_env=32``.  Types come from the config dataclasses.
@@ -62,6 +64,7 @@ CPU_DEMO: dict[str, str] = {
     "max_iterations": "250",  # 384 k env steps
 }
 _SHORTCUTS = {"num_envs": "env.num_envs", "backend": "env.backend", "seed": "env.seed"}
+_IMPORT_KEYS = ("ext", "import")  # ext=my_pkg.tasks (or a .py path; comma-separated for several)
 
 
 @dataclass
@@ -96,6 +99,9 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
 
     cuda = torch.cuda.is_available() if cuda is None else cuda
     kv = parse_kv_args(argv)
+    for key in _IMPORT_KEYS:  # a user's module that registers its own tasks, imported first
+        if key in kv:
+            tasks.import_modules(kv.pop(key))
     opts = TrainOptions()
     hints = typing.get_type_hints(TrainOptions)
     env_kv: dict[str, str] = {}
@@ -113,13 +119,10 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     demo = not opts.task and not cuda
     if not opts.task:
         opts.task = DEFAULT_GPU_TASK if cuda else DEFAULT_CPU_TASK
-    if opts.task not in tasks.list_tasks():
-        import difflib
-
-        close = difflib.get_close_matches(opts.task, tasks.list_tasks(), n=4, cutoff=0.5)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise OverrideError(f"unknown task {opts.task!r}{hint} (`python -m tasks` lists all)")
-    env_cfg, agent_cfg = tasks.get_cfgs(opts.task)
+    try:  # through the gymnasium registry: the spec's env_cfg / rsl_rl_cfg entry points
+        env_cfg, agent_cfg = tasks.get_cfgs(opts.task)
+    except tasks.UnknownTaskError as e:
+        raise OverrideError(str(e)) from None
     if not opts.device:
         opts.device = "cuda" if cuda else "cpu"
     profile = (
