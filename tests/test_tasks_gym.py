@@ -116,7 +116,7 @@ def test_gymnasium_make_builds_and_steps(task_id):
     n = env.num_actions
     assert env.action_space.shape == (2, n) and env.single_action_space.shape == (n,)
     assert env.single_observation_space["policy"].shape == (392,)
-    assert env.observation_space["critic"].shape == (2, 18)
+    assert env.observation_space["critic"].shape == (2, 4 * 116)
     for _ in range(2):
         obs, rew, dones, extras = env.step(torch.zeros(2, env.num_actions))
     assert rew.shape == (2,) and bool(torch.isfinite(rew).all()) and obs["policy"].shape == (2, 392)
