@@ -69,7 +69,7 @@ def test_play_cli_rejects_foreign_task(ckpt, tmp_path, capsys):
         )
         == 2
     )
-    assert "variant 'hybrid'" in capsys.readouterr().out
+    assert "variant 'hybrid'" in capsys.readouterr().err  # one line on stderr (issue 20)
     with pytest.raises(CheckpointError, match="not found"):
         run_play(str(tmp_path / "nope.pt"), steps=1, out=str(tmp_path / "y.rrd"))
 

@@ -8,12 +8,19 @@ weights_only=True)``)::
     infos = {format, task_id, variant, env_cfg (JSON dict), agent_cfg (JSON dict),
              tot_timesteps, tot_time}
 
-Configs are stored as JSON-able dicts (never pickled objects).
+Configs are stored as JSON-able dicts (never pickled objects). :func:`load_checkpoint` refuses, with
+one line naming the file: a missing, empty, truncated or non-torch file; one holding other pickled
+objects (never unpickled, and no advice to load it with ``weights_only=False``); one without our
+keys; one whose MLP weights do not have the hidden sizes its own ``agent_cfg`` names.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
+import re
+import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -57,14 +64,32 @@ def make_infos(task_id: str, variant: str, env_cfg: dict, agent_cfg: dict, **ext
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict:
-    """Load and validate a checkpoint (``weights_only=True``); errors name the file and the problem."""
+    """Load and validate a checkpoint (``weights_only=True``); errors name the file and the problem.
+
+    A file that is not a torch file, is truncated, holds pickled objects other than tensors and
+    plain data (never unpickled: nothing in it runs), lacks our keys or whose network weights do
+    not match its own network config is refused with one :class:`CheckpointError` line."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
+    _check_container(path)
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception as e:  # truncated / corrupt / not a torch file / pickled objects
-        raise CheckpointError(f"checkpoint {path} cannot be read (corrupt or not a checkpoint): {e}") from e
+        with warnings.catch_warnings(record=True) as caught:  # torch's warnings about refused files
+            warnings.simplefilter("always")
+            ckpt = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:  # torch's weights-only unpickler refused an object
+        found = re.search(r"GLOBAL (\S+)", str(e))
+        what = f" ({found.group(1)})" if found else ""
+        raise CheckpointError(
+            f"checkpoint {path} holds objects other than tensors and plain data{what}: it is not a "
+            "checkpoint of this project and was not loaded"
+        ) from None
+    except Exception as e:  # truncated / corrupt zip, bad tensor data
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read (truncated, corrupt or not a checkpoint): {_first_sentence(e)}"
+        ) from None
+    for w in caught:  # a file that loaded: its warnings go out as usual
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if not isinstance(ckpt, dict):
         raise CheckpointError(f"checkpoint {path} is a {type(ckpt).__name__}, not a dict")
     missing = [k for k in _REQUIRED if k not in ckpt]
@@ -75,7 +100,71 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         raise CheckpointError(f"checkpoint {path}: 'infos' must hold {list(_REQUIRED_INFOS)}")
     if infos["format"] != CKPT_FORMAT:
         raise CheckpointError(f"checkpoint {path}: format {infos['format']!r}, expected {CKPT_FORMAT!r}")
+    _check_weights_match_config(ckpt, path)
     return ckpt
+
+
+def _check_container(path: Path) -> None:
+    """Refuse a file that is neither a zip archive (``torch.save``) nor a pickle before torch reads it."""
+    with open(path, "rb") as f:
+        head = f.read(2)
+    if not head:
+        raise CheckpointError(f"checkpoint {path} cannot be read: it is empty (0 bytes)")
+    if head != b"PK" and head[:1] != b"\x80":
+        raise CheckpointError(
+            f"checkpoint {path} cannot be read: it is not a PyTorch file (neither a zip archive nor a pickle)"
+        )
+
+
+def _first_sentence(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text.split(". ")[0].rstrip(".")
+
+
+def _check_weights_match_config(ckpt: dict, path: Path) -> None:
+    """The hidden layer sizes of each stored MLP equal the ``hidden_dims`` its stored config names."""
+    agent_cfg = ckpt["infos"]["agent_cfg"]
+    for net in ("actor", "critic"):
+        cfg = agent_cfg.get(net) if isinstance(agent_cfg, dict) else None
+        sd = ckpt[f"{net}_state_dict"]
+        if not isinstance(cfg, dict) or "hidden_dims" not in cfg or not isinstance(sd, dict):
+            continue
+        stored = mlp_hidden_dims(sd)
+        named = [int(d) for d in cfg["hidden_dims"]]
+        if stored is None or -1 in named:
+            continue
+        if stored != named:
+            raise CheckpointError(
+                f"checkpoint {path}: its {net} weights have hidden layers {stored} but its own config "
+                f"(agent_cfg.{net}.hidden_dims) says {named}: the file does not match its metadata "
+                "and was not loaded"
+            )
+
+
+def mlp_hidden_dims(state_dict: Mapping[str, Any]) -> list[int] | None:
+    """Hidden layer sizes of an rsl-rl MLP's state dict (``mlp.<i>.weight``, last one the output);
+    None when it holds no such layers."""
+    layers = sorted(
+        (int(k.split(".")[1]), v)
+        for k, v in state_dict.items()
+        if re.fullmatch(r"mlp\.\d+\.weight", k) and getattr(v, "ndim", 0) == 2
+    )
+    if not layers:
+        return None
+    return [int(v.shape[0]) for _, v in layers[:-1]]
+
+
+def shape_mismatches(stored: Mapping[str, Any], expected: Mapping[str, Any]) -> list[str]:
+    """What differs between a stored state dict and a module's: ``"<key> (a, b) vs (c, d)"``,
+    ``"<key> missing"``, ``"<key> unexpected"`` (empty when they fit)."""
+    out = [f"{k} missing" for k in expected if k not in stored]
+    out += [f"{k} unexpected" for k in stored if k not in expected]
+    for k in expected:
+        if k in stored:
+            a, b = tuple(getattr(stored[k], "shape", ())), tuple(expected[k].shape)
+            if a != b:
+                out.append(f"{k} {a} stored vs {b} here")
+    return out
 
 
 def check_compatible(ckpt: dict, task_id: str, variant: str, path: str | Path = "<checkpoint>") -> None:

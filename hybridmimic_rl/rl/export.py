@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from hybridmimic_rl.envs.variants import get_variant
-from hybridmimic_rl.rl.checkpoint import load_checkpoint
+from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
 from hybridmimic_rl.rl.policy import DeterministicActor, actor_num_actions, actor_obs_dim, build_actor
 from robots.t1 import constants as C
 
@@ -107,7 +107,7 @@ def deploy_metadata(ckpt: dict) -> dict:
             "fcs_w_swing": float(ctl_cfg.get("fcs_w_swing", 0.0)),
         }
     if meta["action"]["dim"] != actor_num_actions(ckpt):
-        raise ValueError(
+        raise CheckpointError(
             f"action layout {layout} of variant {variant!r} has {meta['action']['dim']} entries, "
             f"the checkpoint's actor outputs {actor_num_actions(ckpt)}"
         )
@@ -136,14 +136,29 @@ def _action_layout(variant: str) -> list[tuple[str, int]]:
 def export_checkpoint(
     ckpt_path: str | Path, out_dir: str | Path | None = None, name: str = "policy"
 ) -> tuple[Path, Path]:
-    """Write ``<out_dir>/<name>.onnx`` and ``<name>.json``; out_dir defaults to the checkpoint's folder."""
+    """Write ``<out_dir>/<name>.onnx`` and ``<name>.json``; out_dir defaults to
+    ``<checkpoint dir>/exported``. The checkpoint is validated (:class:`CheckpointError`) before
+    the folder is made; a failed write removes its temporary files and a folder it made."""
     ckpt = load_checkpoint(ckpt_path)
-    out = Path(out_dir) if out_dir is not None else Path(ckpt_path).parent / "exported"
-    out.mkdir(parents=True, exist_ok=True)
     meta = deploy_metadata(ckpt)
+    actor = build_actor(ckpt)
+    out = Path(out_dir) if out_dir is not None else Path(ckpt_path).parent / "exported"
+    made = [p for p in (out, *out.parents) if not p.exists()]
+    out.mkdir(parents=True, exist_ok=True)
     onnx_path, json_path = out / f"{name}.onnx", out / f"{name}.json"
-    export_onnx(build_actor(ckpt), actor_obs_dim(ckpt), onnx_path, meta)
-    _atomic_write_text(json_path, json.dumps(meta, indent=2))
+    fresh = [p for p in (onnx_path, json_path) if not p.exists()]
+    try:
+        export_onnx(actor, actor_obs_dim(ckpt), onnx_path, meta)
+        _atomic_write_text(json_path, json.dumps(meta, indent=2))
+    except BaseException:
+        for path in (onnx_path, json_path):
+            path.with_name(path.name + ".tmp").unlink(missing_ok=True)
+        for path in fresh:  # a file this call wrote before the failure: no half-made export
+            path.unlink(missing_ok=True)
+        for folder in made:  # innermost first; only the ones this call made, only when empty
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
+        raise
     return onnx_path, json_path
 
 

@@ -9,7 +9,6 @@ with the same ones. Headless runs save an ``.rrd`` (default ``<checkpoint dir>/p
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -97,7 +96,9 @@ def _np(x: torch.Tensor) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    from hybridmimic_rl.motion.cli import OneLineParser
+
+    p = OneLineParser(prog="play.py", description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--task", default=None, help="task id (default: <checkpoint task>-Play)")
     p.add_argument("--backend", default=None, choices=["mjc", "warp"])
@@ -111,17 +112,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--export", action="store_true", help="also export ONNX + metadata next to the checkpoint")
     a = p.parse_args(argv)
     from hybridmimic_rl.rl.checkpoint import CheckpointError
+    from hybridmimic_rl.rl.preflight import InputError, check_clip, check_device, fail
 
-    try:
+    if a.steps is not None and a.steps < 1:
+        return fail("play.py", f"argument --steps: must be a positive number of policy steps, got {a.steps}")
+    try:  # bad inputs: one line on stderr, exit 2, before a recording or an export is written
+        if a.device is not None:
+            check_device(a.device, "--device")
+        if a.motion is not None:
+            check_clip(a.motion, "--motion")
         if a.export:
             from hybridmimic_rl.rl.export import export_checkpoint
 
             onnx_path, meta_path = export_checkpoint(a.checkpoint)
             print(f"[play] exported {onnx_path} and {meta_path}")
         res = run_play(a.checkpoint, a.task, a.backend, a.steps, a.out, a.serve, a.device, a.motion)
-    except CheckpointError as e:
-        print(f"play.py: error: {e}")
-        return 2
+    except (CheckpointError, InputError) as e:
+        return fail("play.py", e)
     print(
         f"[play] {res['task']}: {res['steps']} steps in {res['wall_s']:.1f}s | mean reward "
         f"{res['mean_reward']:.4f} | mean base position error {res['mean_base_pos_error']:.3f} m"

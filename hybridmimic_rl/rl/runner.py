@@ -7,7 +7,8 @@ The training loop is rsl-rl 5.5.1's own ``OnPolicyRunner.learn``; this runner on
   sums (on the device) and ends the rollout when a stop was requested; after its ``log`` of an
   iteration it calls :meth:`HybridRunner.end_iteration`, which records
   the iteration, prints one progress line (step reward, ``tracking`` = the per-step sum of the
-  six tracking terms, ``falls/1k`` = early terminations per 1000 env steps, also ``Train/*`` in
+  six tracking terms, ``falls/1k`` = early terminations per 1000 env steps, ``physics failures``
+  = worlds the env reset as non-finite / exploded, shown when not zero; also ``Train/*`` in
   TensorBoard), saves when due and stops when a stop was requested.
 * ``tf32`` (runner config, default on): the actor / critic matmuls of the rollout and the PPO
   update use TF32 tensor cores on cuda (:func:`tf32_matmul` around ``learn``); ``MimicEnv.step``
@@ -42,8 +43,17 @@ from rsl_rl.utils.logger import Logger
 
 from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
 from hybridmimic_rl.math.precision import tf32_matmul
-from hybridmimic_rl.rl.checkpoint import atomic_torch_save, check_compatible, load_checkpoint, make_infos
+from hybridmimic_rl.rl.checkpoint import (
+    CheckpointError,
+    atomic_torch_save,
+    check_compatible,
+    load_checkpoint,
+    make_infos,
+    shape_mismatches,
+)
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
+
+PHYSICS_FAILURES_KEY = "Episode_Termination/physics_failure"  # MimicEnv: worlds reset as failures this step
 
 
 def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor | float, torch.Tensor]:
@@ -76,6 +86,7 @@ class ProgressLogger(Logger):
 
     def reset_sums(self) -> None:
         self.steps, self.reward_sum, self.tracking_sum, self.falls = 0, 0.0, 0.0, 0.0
+        self.physics_failures: torch.Tensor | float = 0.0  # worlds the env reset as physics failures
 
     def process_env_step(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, *args, **kw) -> None:
         super().process_env_step(rewards, dones, extras, *args, **kw)
@@ -83,6 +94,7 @@ class ProgressLogger(Logger):
         self.steps += 1
         self.reward_sum = self.reward_sum + rewards.mean()
         self.tracking_sum, self.falls = self.tracking_sum + track, self.falls + falls
+        self.physics_failures = self.physics_failures + extras.get("log", {}).get(PHYSICS_FAILURES_KEY, 0.0)
         r = self.runner
         if r.is_distributed:
             if self.steps % r.cfg["num_steps_per_env"] == 0 and r.stop_agreed():
@@ -212,7 +224,8 @@ class HybridRunner(OnPolicyRunner):
         n = max(e.steps, 1)
         falls_per_1k = float(e.falls) / max(e.steps * e.num_envs, 1) * 1000.0
         self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
-                  float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k)  # fmt: skip
+                  float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k,
+                  int(round(float(e.physics_failures))))  # fmt: skip
         e.reset_sums()
         if self.stop_agreed():
             raise StopTraining
@@ -220,10 +233,12 @@ class HybridRunner(OnPolicyRunner):
             self.save_numbered()
 
     def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float,
-             tracking: float = float("nan"), falls_per_1k: float = float("nan")) -> None:  # fmt: skip
+             tracking: float = float("nan"), falls_per_1k: float = float("nan"),
+             physics_failures: int = 0) -> None:  # fmt: skip
         """``Train/*`` scalars and one printed line; ``tracking``: mean per-step sum of the tracking
         terms; ``falls_per_1k``: early terminations per 1000 env steps of the rollout (unbiased by
-        episode length, unlike the mean length of finished episodes)."""
+        episode length, unlike the mean length of finished episodes); ``physics_failures``: worlds
+        the env reset as non-finite / exploded in this rollout (printed when not zero)."""
         if not self.is_main:
             return
         lg = self.logger
@@ -231,6 +246,7 @@ class HybridRunner(OnPolicyRunner):
             lg.writer.add_scalar("Train/mean_step_reward", step_reward, it)
             lg.writer.add_scalar("Train/tracking_per_step", tracking, it)
             lg.writer.add_scalar("Train/falls_per_1k_steps", falls_per_1k, it)
+            lg.writer.add_scalar("Train/physics_failures", physics_failures, it)
         rew = statistics.mean(lg.rewbuffer) if lg.rewbuffer else float("nan")
         eplen = statistics.mean(lg.lenbuffer) if lg.lenbuffer else float("nan")
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
@@ -245,6 +261,7 @@ class HybridRunner(OnPolicyRunner):
             "mean_step_reward": step_reward,
             "tracking_per_step": tracking,
             "falls_per_1k_steps": falls_per_1k,
+            "physics_failures": physics_failures,
             "action_std": std,
             "mean_episode_length": eplen,
             "steps_per_s": sps,
@@ -256,7 +273,8 @@ class HybridRunner(OnPolicyRunner):
             f"tracking {tracking:6.4f} | falls/1k {falls_per_1k:5.1f} | "
             f"episode return {rew:8.3f} | ep_len {eplen:6.1f} | "
             f"{sps:7.0f} steps/s | lr {self.alg.learning_rate:.1e} | "
-            f"ETA {datetime.timedelta(seconds=int(eta))}",
+            f"ETA {datetime.timedelta(seconds=int(eta))}"
+            + (f" | physics failures {physics_failures}" if physics_failures else ""),
             flush=True,
         )
 
@@ -305,14 +323,38 @@ class HybridRunner(OnPolicyRunner):
     ) -> dict:
         ckpt = load_checkpoint(path, map_location=map_location or self.device)
         check_compatible(ckpt, self.task_id, self.variant, path)
+        self._check_fits(ckpt, path)
         try:
             self.alg.load(ckpt, load_cfg, strict)
-        except RuntimeError as e:  # shape mismatch: other network size / observation layout
-            raise RuntimeError(f"checkpoint {path} does not fit this network/observation layout: {e}") from e
+        except RuntimeError as e:  # a mismatch the shape check does not see (e.g. the optimizer's)
+            first = " ".join(str(e).split("\n")[0].split())
+            raise CheckpointError(
+                f"checkpoint {path} does not fit this network/observation layout: {first}"
+            ) from e
         self.current_learning_iteration = int(ckpt["iter"])
         self.logger.tot_timesteps = int(ckpt["infos"].get("tot_timesteps", 0))
         self.logger.tot_time = float(ckpt["infos"].get("tot_time", 0.0))
         return ckpt["infos"]
+
+
+    def _check_fits(self, ckpt: dict, path: str) -> None:
+        """Raise a one-line :class:`CheckpointError` when the stored actor / critic weights do not fit
+        this runner's networks (other hidden sizes or observation layout), naming the first misfits."""
+        for net in ("actor", "critic"):
+            diffs = shape_mismatches(ckpt[f"{net}_state_dict"], getattr(self.alg, net).state_dict())
+            if not diffs:
+                continue
+            stored = ckpt["infos"]["agent_cfg"].get(net, {}).get("hidden_dims")
+            here = self.cfg.get(net, {}).get("hidden_dims")
+            why = (
+                f"{net}.hidden_dims {list(stored)} in the checkpoint, {list(here)} in this config"
+                if stored is not None and here is not None and list(stored) != list(here)
+                else "other observation layout or network"
+            )
+            more = f" (+{len(diffs) - 2} more)" if len(diffs) > 2 else ""
+            raise CheckpointError(
+                f"checkpoint {path} does not fit this {net} network ({why}): {'; '.join(diffs[:2])}{more}"
+            )
 
 
 def _json_cfg(cfg: dict) -> dict:

@@ -25,9 +25,18 @@ from typing import Any
 
 import torch
 
-from hybridmimic_rl.rl.checkpoint import load_checkpoint
+from hybridmimic_rl.rl.checkpoint import CheckpointError
 from hybridmimic_rl.rl.config import runner_dict
 from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, parse_value, set_by_path, to_plain
+from hybridmimic_rl.rl.preflight import (
+    InputError,
+    check_clip,
+    check_device,
+    check_resume,
+    check_run_lengths,
+    clip_label,
+    fail,
+)
 from robots.t1 import constants as C
 
 DEFAULT_GPU_TASK = "T1-Kick-Hybrid"
@@ -120,6 +129,7 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise OverrideError(f"unknown task {opts.task!r}{hint} (`python -m tasks` lists all)")
     env_cfg, agent_cfg = tasks.get_cfgs(opts.task)
+    task_motion = env_cfg.command.motion  # the task's own clip (run naming below)
     if not opts.device:
         opts.device = "cuda" if cuda else "cpu"
     profile = (
@@ -151,9 +161,24 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     ):
         if value is not None:
             _set_agent(agent_cfg, name, value)
+    if opts.experiment_name is None:  # named after the clip actually used
+        exp = _get(agent_cfg, "experiment_name") or opts.task
+        _set_agent(agent_cfg, "experiment_name", experiment_name(exp, task_motion, env_cfg.command.motion))
+    try:
+        check_run_lengths(agent_cfg)
+    except InputError as e:
+        raise OverrideError(str(e)) from None
     if hasattr(env_cfg, "validate"):
         env_cfg.validate()
     return TrainSetup(opts, env_cfg, agent_cfg, applied)
+
+
+def experiment_name(base: str, task_motion: str, motion: str) -> str:
+    """The run's experiment (its folder under ``log_root``): ``base`` (the task's, i.e. the task id)
+    or ``<base>+<clip>`` when ``env.command.motion`` is another clip than the task's own
+    (:func:`~hybridmimic_rl.rl.preflight.clip_label`: a library name, or a file's stem)."""
+    label, own = clip_label(str(motion)), clip_label(str(task_motion))
+    return base if label == own else f"{base}+{label}"
 
 
 def _set_agent(agent_cfg: Any, name: str, value: Any) -> None:
@@ -182,7 +207,11 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     opts = setup.opts
     info = dist_info_from_env()
     if info.enabled and not opts.distributed:
-        raise RuntimeError(f"WORLD_SIZE={info.world_size} is set: pass distributed=true for data-parallel")
+        raise InputError(f"WORLD_SIZE={info.world_size} is set: pass distributed=true for data-parallel")
+    check_device(opts.device)  # bad inputs fail here, before an env, a runner or a run folder exists
+    if _get(setup.env_cfg, "device") is not None:
+        check_device(str(_get(setup.env_cfg, "device")), "env.device")
+    check_clip(str(setup.env_cfg.command.motion))
     if opts.distributed and not info.enabled:
         print("[train] distributed=true but WORLD_SIZE<=1: training in a single process")
     device = rank_device(opts.device, info)
@@ -196,9 +225,7 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     train_cfg = runner_dict(setup.agent_cfg)
     env_plain = to_plain(env_cfg)
     if opts.resume:  # fail on an incompatible checkpoint before building the env
-        from hybridmimic_rl.rl.checkpoint import check_compatible
-
-        check_compatible(load_checkpoint(opts.resume), opts.task, variant, opts.resume)
+        check_resume(opts.resume, opts.task, variant, train_cfg)
     if log_dir is None and info.is_main:
         log_dir = make_log_dir(setup)
     if not info.is_main:
@@ -246,12 +273,16 @@ def make_env(env_cfg: Any):
 
 
 def main(argv: list[str]) -> int:
+    """``train.py``: a bad option, clip, checkpoint or device is one line on stderr, exit code 2,
+    and leaves nothing behind (it fails before the run folder is made)."""
     try:
         setup = build_setup(argv)
     except (OverrideError, ValueError) as e:
-        print(f"train.py: error: {e}")
-        return 2
-    runner = run_training(setup)
+        return fail("train.py", e)
+    try:
+        runner = run_training(setup)
+    except (InputError, CheckpointError) as e:
+        return fail("train.py", e)
     if dist_rank0():
         print(f"[train] {runner.status}: last checkpoint {runner.last_saved}")
     from hybridmimic_rl.rl.distributed import shutdown_distributed
