@@ -36,7 +36,7 @@ def check_device(device: str, key: str = "device") -> None:
         dev = torch.device(device)
     except (RuntimeError, TypeError):
         dev = None
-    if dev is None or dev.type not in ("cpu", "cuda") or (dev.type == "cpu" and dev.index not in (None, 0)):
+    if dev is None or dev.type not in ("cpu", "cuda") or (dev.type == "cpu" and dev.index is not None):
         raise InputError(f"{key}={device!r}: expected 'cpu', 'cuda' or 'cuda:<index>'")
     if dev.type != "cuda":
         return
