@@ -46,9 +46,11 @@ def policy_env_cfg(
     device: str = "cpu",
     motion: str | None = None,
     num_envs: int = 1,
+    path: str | Path = "<checkpoint>",
 ):
     """``(task id, env config)`` to run a checkpoint's policy in: ``<checkpoint task>-Play`` unless
-    ``task`` (same variant and motion family required); backend warp on cuda, mjc otherwise."""
+    ``task`` (same variant and motion family required); backend warp on cuda, mjc otherwise;
+    ``path`` names the checkpoint in errors."""
     import tasks
 
     infos = ckpt["infos"]
@@ -57,7 +59,7 @@ def policy_env_cfg(
         env_cfg, _ = tasks.get_cfgs(task)
     except tasks.UnknownTaskError as e:
         raise CheckpointError(f"checkpoint task {infos['task_id']!r}: {e}") from None
-    check_compatible(ckpt, task, env_cfg.variant)
+    check_compatible(ckpt, task, env_cfg.variant, path)
     plain = infos["env_cfg"]
     restore_fields(env_cfg, plain, RESTORED_FIELDS)
     env_cfg.observations.history = int(
@@ -151,7 +153,7 @@ def load_policy(
     Raises :class:`~hybridmimic_rl.rl.checkpoint.CheckpointError` naming the file."""
     path = None if isinstance(ckpt, dict) else Path(ckpt)
     ck = ckpt if isinstance(ckpt, dict) else load_checkpoint(path)
-    task, env_cfg = policy_env_cfg(ck, task, backend, device, motion, num_envs)
+    task, env_cfg = policy_env_cfg(ck, task, backend, device, motion, num_envs, path or "<checkpoint>")
     groups = tuple(ck["infos"]["agent_cfg"]["obs_groups"]["actor"])
     actor = DeterministicActor(build_actor(ck, device=str(device))).eval()
     return Policy(actor, groups, ck, task, path), env_cfg
