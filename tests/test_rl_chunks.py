@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import torch
 
+from hybridmimic_rl.rl.checkpoint import sha256_file
 from hybridmimic_rl.rl.chunks import main as chunks_main
-from hybridmimic_rl.rl.chunks import sha256_file, split_suffixes
+from hybridmimic_rl.rl.chunks import split_suffixes
 from hybridmimic_rl.rl.run_metrics import (
     EventsError,
     chunk_rows,

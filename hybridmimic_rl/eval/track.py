@@ -38,7 +38,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import datetime
-import hashlib
 import json
 import math
 import sys
@@ -192,14 +191,6 @@ def rollout(env, act, phases: list[float], label: str, log=print) -> dict:
     }
 
 
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def card_beside(ckpt_path: Path) -> str | None:
     """The card a checkpoint was trained on, from a chunk.json (a chunk folder) or a run.json (a run
     folder of :mod:`hybridmimic_rl.rl.chunks`: the cards of the chunks up to the one that wrote
@@ -210,6 +201,8 @@ def card_beside(ckpt_path: Path) -> str | None:
     if not (folder / "run.json").is_file():
         return None
     chunks = json.loads((folder / "run.json").read_text()).get("chunks", [])
+    from hybridmimic_rl.rl.checkpoint import sha256_file
+
     sha = sha256_file(ckpt_path)
     upto = next((i for i, c in enumerate(chunks) if c.get("sha256") == sha), None)
     if upto is None:

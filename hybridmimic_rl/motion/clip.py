@@ -312,6 +312,12 @@ def save_clip(clip: MotionClip, path: str | Path, precision: str = "float64") ->
     }
     for name in _ARRAY_FIELDS:
         arrays[name] = np.ascontiguousarray(getattr(clip, name), dtype=precision)
+    return atomic_savez(path, arrays)
+
+
+def atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> Path:
+    """``np.savez_compressed`` to a temporary file in ``path``'s folder, fsync, then rename onto
+    ``path``: a failed write leaves nothing behind."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:

@@ -15,15 +15,13 @@ it; ours is :func:`.importers.read_gmr`, which also reads ``meta``.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from hybridmimic_rl.math.quat_np import wxyz_to_xyzw
 
-from .clip import MotionClip, validate_clip
+from .clip import MotionClip, atomic_savez, validate_clip
 
 
 def save_compact(clip: MotionClip, path: str | Path) -> Path:
@@ -42,21 +40,7 @@ def save_compact(clip: MotionClip, path: str | Path) -> Path:
     for key in ("contact_height", "contact_speed"):
         if key in clip.meta:
             arrays[key] = np.array(float(clip.meta[key]))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.fchmod(f.fileno(), 0o666 & ~umask)
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_savez(path, arrays)
 
 
 def load_compact(path: str | Path, fps_out: float | None = None) -> MotionClip:

@@ -16,6 +16,7 @@ keys; one whose MLP weights do not have the hidden sizes its own ``agent_cfg`` n
 
 from __future__ import annotations
 
+import hashlib
 import os
 import pickle
 import re
@@ -190,3 +191,12 @@ def base_task(task_id: str) -> str:
 def variant_of(task_id: str) -> str:
     """``T1-Kick-Hybrid(-Play)`` → ``Hybrid``: the last dash-separated part of the base id."""
     return base_task(task_id).rsplit("-", 1)[-1]
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex sha256 of a file (read in 1 MiB blocks): identifies a checkpoint across copies."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

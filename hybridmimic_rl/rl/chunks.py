@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import hashlib
 import itertools
 import json
 import os
@@ -39,7 +38,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
+from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint, sha256_file
 from hybridmimic_rl.rl.run_metrics import (
     CORE_COLUMNS,
     EventsError,
@@ -84,14 +83,6 @@ def read_chunk_json(chunk_dir: Path) -> dict:
 def split_suffixes() -> Iterator[str]:
     """``split``'s part suffixes in order: aa, ab, ..., zz (676 parts of 15 MiB: 10 GB)."""
     return ("".join(p) for p in itertools.product(string.ascii_lowercase, repeat=2))
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def assemble_checkpoint(chunk_dir: Path, meta: dict, dest: Path) -> Path:
