@@ -268,6 +268,8 @@ def toy_train_cfg(hidden=(16, 16), **alg) -> dict:
         save_interval=1000,
         actor=ActorCfg(hidden_dims=hidden),
         critic=CriticCfg(hidden_dims=hidden),
+        # the toy env's "critic" group holds only a privileged extra (MimicEnv's holds everything)
+        obs_groups={"actor": ["policy"], "critic": ["policy", "critic"]},
     )
     cfg.algorithm.num_mini_batches = 2
     cfg.algorithm.num_learning_epochs = 2

@@ -95,7 +95,8 @@ def _train_worker(out: Path, clip: str) -> None:
             "critic": r.alg.critic.state_dict(),
             "iteration": r.current_learning_iteration,
             "saved": r.last_saved is not None,
-            "obs_first": float(r.env.get_observations()["critic"][0, 3]),
+            # the robot anchor's x (privileged term p of the newest critic frame: its last 18 values)
+            "obs_first": float(r.env.get_observations()["critic"][0, -18 + 3]),
         },
         out / f"rank{rank}.pt",
     )

@@ -258,8 +258,8 @@ class MimicEnv(VecEnv):
         """The step's results; copies when a graph replay will overwrite them (graph mode)."""
         o, graph = self._out, self._graph is not None
         keep = (lambda t: t.clone()) if graph else (lambda t: t)
-        self._obs = TensorDict(
-            {"policy": o["policy"].clone(), "critic": keep(o["critic"])}, batch_size=[self.num_envs]
+        self._obs = TensorDict(  # both groups are views of history buffers the next step rewrites
+            {"policy": o["policy"].clone(), "critic": o["critic"].clone()}, batch_size=[self.num_envs]
         )
         log_vec = keep(o["log"])
         log: dict[str, float | torch.Tensor] = {k: log_vec[i] for i, k in enumerate(self._log_names)}
