@@ -70,3 +70,49 @@ def test_deploy_rejects_bad_rate(bundle):
     _, onnx_path, meta_path, clip = bundle
     with pytest.raises(ValueError, match="controller_hz"):
         run_deploy(onnx_path, meta_path, clip, DeployCfg(controller_hz=0.0, steps=1))
+
+
+@pytest.mark.parametrize("hz", [500.0, 350.0])
+def test_kinematic_model_rollout_matches_mujoco_on_the_nominal_robot(bundle, hz):
+    """``model="kinematic"``: the controller's J, H, r, m, I_c, xdot come from KinematicRobotModel
+    (pytorch-kinematics + MJCF inertials, float64) fed with qpos/qvel only — what a robot measures.
+    On the nominal robot it must reproduce the MuJoCo-fed rollout. Stated tolerance over 1.2 s:
+    base position / joint positions 1e-9, u_FF 1e-8 N m, F* 1e-7 N (measured on the 3 s sway clip:
+    1.4e-15 m, 3e-13 N m, 6e-12 N: float64 round-off, no drift)."""
+    _, onnx_path, meta_path, clip = bundle
+    cfg = dict(controller_hz=hz, steps=60, record_physics=True)
+    mj = run_deploy(onnx_path, meta_path, clip, DeployCfg(model="mujoco", **cfg))
+    km = run_deploy(onnx_path, meta_path, clip, DeployCfg(model="kinematic", **cfg))
+    assert km.controller_ticks == mj.controller_ticks
+    np.testing.assert_allclose(km.base.pos, mj.base.pos, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(km.base.quat, mj.base.quat, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(km.logs["q"], mj.logs["q"], atol=1e-9, rtol=0)
+    np.testing.assert_allclose(km.physics["u_ff"], mj.physics["u_ff"], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(km.physics["F_star"], mj.physics["F_star"], atol=1e-7, rtol=0)
+    assert np.abs(mj.physics["u_ff"]).max() > 1.0  # a real feedforward was compared
+
+
+def test_deploy_records_physics_and_contact_forces(bundle):
+    _, onnx_path, meta_path, clip = bundle
+    res = run_deploy(onnx_path, meta_path, clip, DeployCfg(steps=5, record_physics=True))
+    ph = res.physics
+    assert ph["qpos"].shape == (50, 30) and ph["grf_z"].shape == (50, 2) and ph["tau"].shape == (50, 23)
+    np.testing.assert_allclose(ph["time"], 0.002 * np.arange(50))
+    # standing on both feet: the floor carries the robot's weight (independent of the controller's F*)
+    assert ph["grf_z"][-10:].sum(-1).mean() == pytest.approx(31.614 * 9.81, rel=0.1)
+    np.testing.assert_allclose(ph["tau"], ph["u"], atol=1e-9)  # gear 1: applied joint torque = ctrl
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"model": "pinocchio"}, "DeployCfg.model must be one of"),
+        ({"obs_delay_steps": -1}, "obs_delay_steps must be an int >= 0, got -1"),
+        ({"physics_dt": 0.003}, "does not divide the policy step"),
+        ({"pushes": ((0.1, (1.0, 2.0)),)}, "DeployCfg.pushes"),
+    ],
+)
+def test_deploy_rejects_bad_options(bundle, kw, message):
+    _, onnx_path, meta_path, clip = bundle
+    with pytest.raises(ValueError, match=message):
+        run_deploy(onnx_path, meta_path, clip, DeployCfg(steps=1, **kw))

@@ -1,12 +1,12 @@
-"""Sim-to-sim evaluation (paper Sec. IV, metrics (a)-(e)): CLI end to end, pipeline consistency
-(training env vs deploy loop on identical physics), falls, perturbed models, input errors."""
+"""Sim-to-sim evaluation (paper Sec. V, metrics (a)-(e)): CLI end to end, pipeline consistency
+(training env vs deploy loop on identical physics), falls, input and option errors. The shifts
+themselves: tests/test_eval_shifts.py; the table and figures: tests/test_eval_table.py."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
 
-import mujoco
 import numpy as np
 import pytest
 from support import make_sway_clip, train_tiny
@@ -14,13 +14,14 @@ from support import make_sway_clip, train_tiny
 from hybridmimic_rl.eval import sim2sim as S
 from hybridmimic_rl.eval.deploy import DeployCfg, run_deploy
 from hybridmimic_rl.eval.metrics import BaseTrajectory, tracking_metrics
+from hybridmimic_rl.eval.shifts import ShiftCfg
 from hybridmimic_rl.motion import load_clip
 from hybridmimic_rl.rl.checkpoint import load_checkpoint
 from hybridmimic_rl.rl.export import export_checkpoint
 from robots.t1 import constants as C
 
 KEYS = [k for k, _ in S.COLUMNS]
-NOMINAL = S.PerturbCfg(friction=None, mass_scale=0.0)
+NOMINAL = ShiftCfg(names=())
 
 
 def make_rising_clip(path) -> str:
@@ -53,13 +54,15 @@ def test_cli_writes_five_metrics_per_run_and_summary(trained, capsys):
     assert rc == 0
     rep = json.loads(out.read_text())
     assert rep["format"] == S.REPORT_FORMAT and rep["steps"] == 25 and rep["controller_hz"] == 350.0
+    assert rep["shifts"] == ["base"] and rep["model"] == "mujoco" and rep["successes"] == 2
     assert rep["train_env"] == {"backend": "mjc", "device": "cpu"} and rep["is_training_clip"] is True
     assert len(rep["runs"]) == 2 and rep["runs_scored"] == 2 and not rep["any_truncated"]
     for i, r in enumerate(rep["runs"]):
         assert list(r["metrics"]) == KEYS and all(np.isfinite(v) and v >= 0 for v in r["metrics"].values())
-        assert r["perturbation"]["seed"] == i and 0.8 <= r["perturbation"]["foot_friction"] <= 1.2
+        assert r["shifts"]["base"]["seed"] == i and 0.8 <= r["shifts"]["base"]["foot_friction"] <= 1.2
+        assert r["success"] and r["deploy"]["controller_hz"] == 350.0 and r["deploy"]["physics_dt"] == 0.002
     # different seeds → different perturbed robots → different errors; summary = mean/std over them
-    assert rep["runs"][0]["perturbation"] != rep["runs"][1]["perturbation"]
+    assert rep["runs"][0]["shifts"] != rep["runs"][1]["shifts"]
     for k in KEYS:
         vals = np.array([r["metrics"][k] for r in rep["runs"]])
         assert rep["summary"][k]["mean"] == pytest.approx(vals.mean())
@@ -97,7 +100,7 @@ def test_fall_is_reported_and_metrics_use_the_common_length(trained, tmp_path):
     d, ck, _ = trained
     rising = make_rising_clip(tmp_path / "rising.npz")
     cfg = S.Sim2SimCfg(
-        runs=1, motion=rising, allow_other_motion=True, perturb=NOMINAL, export_dir=str(tmp_path / "e")
+        runs=1, motion=rising, allow_other_motion=True, shifts=NOMINAL, export_dir=str(tmp_path / "e")
     )
     logs: list[str] = []
     rep = S.evaluate(ck, cfg, log=logs.append)
@@ -106,7 +109,7 @@ def test_fall_is_reported_and_metrics_use_the_common_length(trained, tmp_path):
     # reference z - robot z > 0.25 m once z_ref - z0 > 0.25 (t ≈ 1.49 s) while the robot stays put
     assert r["eval_fell_at_s"] == pytest.approx(1.5, abs=0.1)
     assert r["train_fell_at_s"] == pytest.approx(r["eval_fell_at_s"], abs=0.05)
-    assert r["truncated"] and r["common_steps"] < r["steps"] == rep["steps"]
+    assert r["truncated"] and r["common_steps"] < r["steps"] == rep["steps"] and not r["success"]
     assert r["common_steps"] == round(min(r["eval_fell_at_s"], r["train_fell_at_s"]) / 0.02) - 1
     assert rep["any_truncated"] and rep["summary"] is not None
     table = S.markdown_table(rep)
@@ -141,28 +144,6 @@ def test_score_run_truncates_at_the_first_fall():
     assert S.fall_index(rolled(1.6), ref, 0.25, 0.8) == 0
 
 
-def test_perturbed_mjcf_matches_the_sampled_perturbation(tmp_path):
-    p = S.sample_perturbation(S.PerturbCfg(friction=(0.5, 0.6), mass_scale=0.1, seed=3), 2, len(C.BODY_NAMES))
-    assert p["seed"] == 5 and 0.5 <= p["foot_friction"] <= 0.6
-    assert p == S.sample_perturbation(S.PerturbCfg(friction=(0.5, 0.6), mass_scale=0.1, seed=3), 2, 24)
-    m0 = mujoco.MjModel.from_xml_path(str(C.T1_XML))
-    m = mujoco.MjModel.from_xml_path(str(S.perturbed_mjcf(C.T1_XML, p, tmp_path / "p.xml")))
-    np.testing.assert_allclose(
-        m.body_mass[1:], m0.body_mass[1:] * np.array(p["mass_scale"]), rtol=1e-5
-    )  # 6-digit XML
-    np.testing.assert_allclose(
-        m.body_inertia[1:].sum(-1), m0.body_inertia[1:].sum(-1) * p["mass_scale"], rtol=1e-4
-    )
-    feet = [g for g in range(m.ngeom) if m0.body(m0.geom_bodyid[g]).name in C.FOOT_BODIES]
-    changed = np.flatnonzero(m.geom_friction[:, 0] != m0.geom_friction[:, 0])
-    assert sorted(changed) == sorted([*feet, m0.geom(C.FLOOR_GEOM).id])
-    np.testing.assert_allclose(m.geom_friction[changed, 0], p["foot_friction"], rtol=1e-5)
-    # everything else is the training model: kinematics, joints, actuators, solver options
-    for f in ("body_pos", "body_ipos", "jnt_range", "dof_armature", "actuator_ctrlrange", "geom_size"):
-        np.testing.assert_array_equal(getattr(m, f), getattr(m0, f), err_msg=f)
-    assert m.opt.timestep == m0.opt.timestep and m.opt.integrator == m0.opt.integrator
-
-
 def test_bad_inputs_give_clear_errors(trained, tmp_path, capsys):
     d, ck, clip_path = trained
     assert S.main(["--checkpoint", str(tmp_path / "missing.pt")]) == 2
@@ -185,4 +166,22 @@ def test_bad_inputs_give_clear_errors(trained, tmp_path, capsys):
         S.clip_steps(2.98, 0.02, 200)
     with pytest.raises(S.Sim2SimError, match="--runs must be"):
         S.Sim2SimCfg(runs=0).validate()
-    assert dataclasses.replace(S.Sim2SimCfg(), perturb=NOMINAL).perturb.active is False
+    assert dataclasses.replace(S.Sim2SimCfg(), shifts=NOMINAL).shifts.active is False
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--shift", "engin"], "unknown shift 'engin'"),
+        (["--shift", "rate", "--controller-hz", "500"], "--controller-hz 500.0 contradicts it"),
+        (["--shift", "robot", "model", "--model", "mujoco"], "--model mujoco contradicts it"),
+        (["--shift", "model", "--no-perturb"], "it contradicts --shift model"),
+        (["--shift", "model"], "--shift model gives the controller the nominal robot's model"),
+        (["--runs", "0"], "--runs must be an int >= 1, got 0"),
+    ],
+)
+def test_bad_shift_options_exit_2_naming_the_value(trained, capsys, argv, message):
+    _, ck, _ = trained
+    assert S.main(["--checkpoint", str(ck), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sim2sim: error: ") and message in err and err.count("\n") == 1

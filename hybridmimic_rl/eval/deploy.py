@@ -2,48 +2,98 @@
 
 Reads only what a deployer has: the exported ``policy.onnx`` + ``policy.json`` (metadata, see
 :func:`hybridmimic_rl.rl.export.deploy_metadata`) and a motion clip. Per physics step (dt from the
-metadata, 500 Hz)::
+metadata, 500 Hz, or ``DeployCfg.physics_dt``)::
 
-    mj_step1 → [controller tick?] u_FF = centroidal_np(state, command, params)
-             → u = clip(u_FF + K_P (q_cmd - q) - K_D qd, ±tau_limit)  (eqs. 5-7)  → mj_step2
+    [push?] → mj_step1 → [controller tick?] u_FF = centroidal_np(state, command, params)
+            → u = clip(u_FF + K_P (q_cmd - q) - K_D qd, ±tau_limit)  (eqs. 5-7)  → mj_step2
 
-and every ``decimation`` steps (50 Hz) the policy reads the observation (Table I, history 4, the
-env's frame layout) and sets q_cmd, u_ref, w, xdot_cmd (rotated from the heading frame to the world
-once per policy step, as in training).
+and every policy step (50 Hz) the policy reads the observation (Table I, history 4, the env's
+frame layout) and sets q_cmd, u_ref, w, xdot_cmd (rotated from the heading frame to the world
+once per policy step, as in training). The action layout is the metadata's (any action count).
 
 Controller rate: ``controller_hz`` (default 500 = every physics step, as in training; 350 as on
-the paper's hardware). The centroidal controller ticks at ``t_k = k / controller_hz``: at the first
-physics step at or after a tick it recomputes u_FF (and F*) from the current state; in between
-u_FF is held (zero-order hold). PD torques are recomputed every physics step (motor-level loop).
+the paper's hardware, Sec. V-C). The centroidal controller ticks at ``t_k = k / controller_hz``:
+at the first physics step at or after a tick it recomputes u_FF (and F*) from the current state;
+in between u_FF is held (zero-order hold). PD torques are recomputed every physics step.
+
+Controller model (``model``): ``"mujoco"`` reads J, H, r, m, I_c, xdot from the simulated
+MjModel/MjData (``controller_inputs_mjc``: the controller knows the simulated robot exactly);
+``"kinematic"`` computes them as a real robot must, with
+:class:`~hybridmimic_rl.control.robot_model.KinematicRobotModel` of ``controller_model_path``
+(the nominal MJCF) from the measured state only (joint encoders, IMU orientation, base velocity:
+``state_from_qpos_qvel(qpos, qvel)``). On the nominal robot both agree to float64 round-off.
+
+Latency (``obs_delay_steps``, ``action_delay_steps``, in physics steps): the policy's sensor terms
+come from the state ``obs_delay_steps`` steps old (the reference terms use the robot's own clock,
+not delayed); a command decoded at physics step s takes effect at ``s + action_delay_steps``.
+Before the first command arrives the first one is applied: the robot holds the initial reference
+state before the clip starts, so a policy started earlier would have output the same command.
+Pushes (``pushes``: ``(time s, dqvel[6])``): added to the free joint's velocity (``qvel[0:6]``:
+world linear, trunk-frame angular, as training's ``push_qvel``) before the first physics step at
+or after ``time``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections import deque
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from hybridmimic_rl.control import (
-    CentroidalParams,
-    ControllerCommand,
-    centroidal_np,
-    controller_inputs_mjc,
-    pd_torque,
+from hybridmimic_rl.control import ControllerCommand, ControllerState, centroidal_np, controller_inputs_mjc
+from hybridmimic_rl.control import pd_torque as pd_torque
+from hybridmimic_rl.eval.deploy_io import (
+    ClipSampler,
+    controller_params,
+    decode_action,
+    foot_vertical_grf,
+    initial_state,
+    observation_frame,
 )
 from hybridmimic_rl.eval.metrics import BaseTrajectory
-from hybridmimic_rl.math.quat_np import quat_apply, quat_apply_inverse, yaw_quat
+from hybridmimic_rl.sim.base import build_index
 from robots.t1.constants import T1_XML
+
+__all__ = [
+    "MODELS", "ClipSampler", "DeployCfg", "DeployResult", "decode_action", "observation_frame", "run_deploy",
+]  # fmt: skip
+
+MODELS = ("mujoco", "kinematic")
 
 
 @dataclass
 class DeployCfg:
     controller_hz: float = 500.0
     steps: int | None = None  # policy steps; None → the clip's duration
-    model_path: str | Path = T1_XML
+    model_path: str | Path = T1_XML  # the simulated robot
     start_time: float = 0.0  # clip phase (s) of the initial state
+    model: str = "mujoco"  # where the controller's model terms come from: MODELS
+    controller_model_path: str | Path = T1_XML  # MJCF of the kinematic model (model="kinematic")
+    physics_dt: float | None = None  # None: the metadata's physics_dt
+    obs_delay_steps: int = 0
+    action_delay_steps: int = 0
+    pushes: tuple[tuple[float, tuple[float, ...]], ...] = ()
+    record_physics: bool = False  # per-physics-step logs in DeployResult.physics
+
+    def validate(self) -> None:
+        if not (self.controller_hz > 0 and math.isfinite(self.controller_hz)):
+            raise ValueError(f"DeployCfg.controller_hz must be > 0, got {self.controller_hz}")
+        if self.model not in MODELS:
+            raise ValueError(f"DeployCfg.model must be one of {MODELS}, got {self.model!r}")
+        if self.physics_dt is not None and not self.physics_dt > 0:
+            raise ValueError(f"DeployCfg.physics_dt must be > 0, got {self.physics_dt}")
+        for name in ("obs_delay_steps", "action_delay_steps"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 0:
+                raise ValueError(f"DeployCfg.{name} must be an int >= 0, got {v!r}")
+        for t, dv in self.pushes:
+            if len(dv) != 6 or not (math.isfinite(t) and all(math.isfinite(x) for x in dv)):
+                raise ValueError(f"DeployCfg.pushes: need (time, 6 finite values), got {(t, dv)}")
 
 
 @dataclass
@@ -54,109 +104,51 @@ class DeployResult:
     logs: dict[str, np.ndarray] = field(default_factory=dict)  # per policy step
     controller_ticks: int = 0
     physics_steps: int = 0
+    physics_dt: float = 0.0
+    decimation: int = 0
+    pushes_applied: list[tuple[int, float]] = field(default_factory=list)  # (physics step, time s)
+    # per physics step s (record_physics): "time" s*dt, "qpos"/"qvel" the state the step starts
+    # from (after a push), "q_cmd"/"u_ref"/"w"/"xdot_cmd" the command in effect, "u_ff", "F_star", "u" (ctrl),
+    # "tau" (applied joint torque qfrc_actuator[6:], motor strength included), "grf_z" (2,) MuJoCo
+    # vertical floor force per foot, "ref_contact" (2,) the clip's contact labels
+    physics: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-class ClipSampler:
-    """Reference at time t (linear interpolation; quaternions nlerp); holds the last frame."""
+@contextlib.contextmanager
+def _torch_threads(n: int | None) -> Iterator[None]:
+    """One torch thread for the one-robot kinematic model (docs/ROBOT.md), restored afterwards."""
+    if n is None:
+        yield
+        return
+    import torch
 
-    def __init__(self, clip) -> None:
-        self.fps = float(clip.fps)
-        self.jp, self.jv = np.asarray(clip.joint_pos, float), np.asarray(clip.joint_vel, float)
-        self.bp, self.bq = np.asarray(clip.body_pos_w, float)[:, 0], np.asarray(clip.body_quat_w, float)[:, 0]
-        self.bv, self.bw = (
-            np.asarray(clip.body_lin_vel_w, float)[:, 0],
-            np.asarray(clip.body_ang_vel_w, float)[:, 0],
-        )
-        self.contact = np.asarray(clip.contact, float)
-        self.T = self.jp.shape[0]
-        self.duration = (self.T - 1) / self.fps
-
-    def _idx(self, t: float) -> tuple[int, int, float]:
-        x = min(max(t * self.fps, 0.0), self.T - 1.0)
-        i = int(math.floor(x))
-        j = min(i + 1, self.T - 1)
-        return i, j, x - i
-
-    def __call__(self, t: float) -> dict[str, np.ndarray]:
-        i, j, a = self._idx(t)
-
-        def lerp(arr: np.ndarray) -> np.ndarray:
-            return (1 - a) * arr[i] + a * arr[j]
-
-        qj = self.bq[j] if np.dot(self.bq[i], self.bq[j]) >= 0 else -self.bq[j]
-        q = (1 - a) * self.bq[i] + a * qj
-        return {
-            "joint_pos": lerp(self.jp),
-            "joint_vel": lerp(self.jv),
-            "base_pos": lerp(self.bp),
-            "base_quat": q / np.linalg.norm(q),
-            "base_lin_vel": lerp(self.bv),
-            "base_ang_vel": lerp(self.bw),
-            "contact": self.contact[i if a < 0.5 else j],
-        }
+    old = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
-# ------------------------------------------------------------------ policy I/O (metadata-driven)
-def observation_frame(meta: dict, ref: dict, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """One actor frame in the metadata's term order (the env's Table I layout, noise-free)."""
-    q0 = np.asarray(meta["default_joint_pos"])
-    terms = {
-        "q_ref": ref["joint_pos"] - q0,
-        "qd_ref": ref["joint_vel"],
-        "base_lin_vel_b": quat_apply_inverse(qpos[3:7], qvel[:3]),
-        "base_ang_vel_b": qvel[3:6],
-        "q": qpos[7:] - q0,
-        "qd": qvel[6:],
-    }
-    parts = []
-    for name, dim in meta["observation"]["frame_terms"]:
-        if name not in terms:
-            raise ValueError(
-                f"deploy: observation term {name!r} of the metadata is not known to the deploy loop"
-            )
-        if terms[name].shape != (dim,):
-            raise ValueError(f"deploy: term {name!r} has {terms[name].shape[0]} values, metadata says {dim}")
-        parts.append(terms[name])
-    return np.concatenate(parts)
+def controller_state_fn(
+    cfg: DeployCfg, model: mujoco.MjModel, data: mujoco.MjData
+) -> Callable[[], ControllerState]:
+    """The controller's model terms of the current state (after mj_step1), from ``cfg.model``."""
+    if cfg.model == "mujoco":
+        return lambda: controller_inputs_mjc(model, data)
+    import torch
+
+    from hybridmimic_rl.control.robot_model import KinematicRobotModel, state_from_qpos_qvel
+
+    km = KinematicRobotModel(cfg.controller_model_path, dtype=torch.float64)
+    return lambda: km.controller_inputs(**state_from_qpos_qvel(data.qpos, data.qvel))
 
 
-def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact: np.ndarray) -> dict:
-    """Raw action → q_cmd, u_ref, w, xdot_cmd (world), as the env's ``process_actions``."""
-    act = meta["action"]
-    a = np.clip(np.asarray(a, dtype=np.float64), -act["clip"], act["clip"])
-    out, i = {}, 0
-    for name, d in act["layout"]:
-        out["raw_" + name] = a[i : i + d]
-        i += d
-    q0, tau = np.asarray(meta["default_joint_pos"]), np.asarray(meta["torque_limit"])
-    res = {"q_cmd": q0 + np.asarray(act["joint_pos_scale"]) * out["raw_q_cmd"]}
-    if meta["controller"] is None:
-        return res
-    n = len(q0)
-    res["u_ref"] = act["u_ref_scale"] * tau * out["raw_u_ref"] if "raw_u_ref" in out else np.zeros(n)
-    if "raw_w" in out:
-        res["w"] = act["w_scale"] * out["raw_w"] + act["w_offset"]
-    else:
-        c = meta["controller"]
-        res["w"] = np.where(ref_contact > 0.5, c["fcs_w_contact"], c["fcs_w_swing"])
-    x = out["raw_xdot_cmd"] * np.array([act["xdot_lin_scale"]] * 3 + [act["xdot_ang_scale"]] * 3)
-    heading = yaw_quat(base_quat)
-    res["xdot_cmd"] = np.concatenate([quat_apply(heading, x[:3]), quat_apply(heading, x[3:])])
-    return res
-
-
-def controller_params(meta: dict) -> CentroidalParams:
-    """The controller gains of the deploy metadata (``meta["controller"]``, with ``use_rtc``)."""
-    return CentroidalParams.from_cfg(meta["controller"])
-
-
-def initial_state(model: mujoco.MjModel, ref: dict) -> tuple[np.ndarray, np.ndarray]:
-    qpos = np.concatenate([ref["base_pos"], ref["base_quat"], ref["joint_pos"]])
-    w_body = quat_apply_inverse(ref["base_quat"], ref["base_ang_vel"])  # MuJoCo: free-joint omega, body frame
-    qvel = np.concatenate([ref["base_lin_vel"], w_body, ref["joint_vel"]])
-    if qpos.shape != (model.nq,) or qvel.shape != (model.nv,):
-        raise ValueError(f"deploy: reference state sizes {qpos.shape}/{qvel.shape} differ from the model's")
-    return qpos, qvel
+def physics_decimation(policy_dt: float, dt: float) -> int:
+    dec = round(policy_dt / dt)
+    if dec < 1 or abs(dec * dt - policy_dt) > 1e-9:
+        raise ValueError(f"deploy: physics dt {dt} s does not divide the policy step {policy_dt} s")
+    return dec
 
 
 # ------------------------------------------------------------------ the loop
@@ -169,56 +161,54 @@ def run_deploy(
     from hybridmimic_rl.rl.export import load_metadata
 
     cfg = cfg or DeployCfg()
+    cfg.validate()
     meta = load_metadata(meta_path)
-    if cfg.controller_hz <= 0:
-        raise ValueError(f"DeployCfg.controller_hz must be > 0, got {cfg.controller_hz}")
     model = mujoco.MjModel.from_xml_path(str(cfg.model_path))
     names = [model.joint(j).name for j in range(1, model.njnt)]
     if names != list(meta["joint_names"]):
         raise ValueError(f"deploy: model joints {names} differ from the metadata's {meta['joint_names']}")
-    dt, dec = float(meta["physics_dt"]), int(meta["decimation"])
+    policy_dt = float(meta["physics_dt"]) * int(meta["decimation"])
+    dt = float(cfg.physics_dt) if cfg.physics_dt is not None else float(meta["physics_dt"])
+    dec = physics_decimation(policy_dt, dt)
     model.opt.timestep = dt
     data = mujoco.MjData(model)
+    idx = build_index(model)
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     sampler = ClipSampler(clip)
-    n_policy = cfg.steps if cfg.steps is not None else int((sampler.duration - cfg.start_time) / (dt * dec))
-    kp, kd = np.asarray(meta["kp"]), np.asarray(meta["kd"])
-    tau = np.asarray(meta["torque_limit"])
+    n_policy = cfg.steps if cfg.steps is not None else int((sampler.duration - cfg.start_time) / policy_dt)
     hybrid = meta["controller"] is not None
     params = controller_params(meta) if hybrid else None
+    with _torch_threads(1 if hybrid and cfg.model == "kinematic" else None):
+        state_fn = controller_state_fn(cfg, model, data) if hybrid else None
+        return _rollout(cfg, meta, model, data, idx, sess, sampler, n_policy, dt, dec, params, state_fn)
 
+
+def _rollout(cfg, meta, model, data, idx, sess, sampler, n_policy, dt, dec, params, state_fn) -> DeployResult:
+    """The loop of the module docstring (arguments prepared by :func:`run_deploy`)."""
+    kp, kd, tau = np.asarray(meta["kp"]), np.asarray(meta["kd"]), np.asarray(meta["torque_limit"])
+    hybrid = params is not None
     ref = sampler(cfg.start_time)
     data.qpos[:], data.qvel[:] = initial_state(model, ref)
     mujoco.mj_forward(model, data)
     hist_len = int(meta["observation"]["history"])
-    frame = observation_frame(meta, ref, data.qpos, data.qvel)
+    # measured states, newest last; the oldest is the one the policy sees (the robot held still before)
+    past: deque = deque([(data.qpos.copy(), data.qvel.copy())], maxlen=cfg.obs_delay_steps + 1)
+    frame = observation_frame(meta, ref, *past[0])
     history = np.repeat(frame[None], hist_len, axis=0)
+    pending: deque = deque()  # (physics step it takes effect, command)
+    pushes = sorted((float(t), np.asarray(dv, dtype=np.float64)) for t, dv in cfg.pushes)
+    push_i, applied_pushes = 0, []
 
     n = len(kp)
-    u_ff = np.zeros(n)
-    F_star = np.zeros((2, 6))
+    u_ff, F_star, cmd_now = np.zeros(n), np.zeros((2, 6)), None
     ctrl_period = 1.0 / cfg.controller_hz
     next_tick, ticks, phys = 0.0, 0, 0
-    rec: dict[str, list] = {
-        k: []
-        for k in (
-            "time",
-            "pos",
-            "quat",
-            "lin_vel",
-            "ang_vel",
-            "rpos",
-            "rquat",
-            "rlin",
-            "rang",
-            "u_ff",
-            "u",
-            "u_ref",
-            "w",
-            "F_star",
-            "q",
-        )
-    }
+    keys = ("time", "pos", "quat", "lin_vel", "ang_vel", "rpos", "rquat", "rlin", "rang",
+            "u_ff", "u", "u_ref", "w", "F_star", "q", "obs", "action")  # fmt: skip
+    rec: dict[str, list] = {k: [] for k in keys}
+    pkeys = ("time", "qpos", "qvel", "q_cmd", "u_ref", "w", "xdot_cmd", "u_ff", "F_star", "u", "tau", "grf_z",
+             "ref_contact")  # fmt: skip
+    prec: dict[str, list] = {k: [] for k in pkeys} if cfg.record_physics else {}
     for k in range(n_policy):
         t = cfg.start_time + k * dt * dec
         ref = sampler(t)
@@ -227,51 +217,64 @@ def run_deploy(
         if not np.all(np.isfinite(a)):
             raise FloatingPointError(f"deploy: policy output is not finite at policy step {k}: {a}")
         cmd = decode_action(meta, a, data.qpos[3:7].copy(), ref["contact"])
+        pending.append((phys + cfg.action_delay_steps, cmd))
         for _ in range(dec):
-            mujoco.mj_step1(model, data)
+            while pending and pending[0][0] <= phys:
+                cmd_now = pending.popleft()[1]
+            if cmd_now is None:  # nothing arrived yet: the first command (see the module docstring)
+                cmd_now = pending[0][1]
             sim_t = phys * dt
+            while push_i < len(pushes) and pushes[push_i][0] <= sim_t + 1e-9:
+                data.qvel[:6] += pushes[push_i][1]
+                applied_pushes.append((phys, sim_t))
+                push_i += 1
+            mujoco.mj_step1(model, data)
             if hybrid and sim_t + 1e-9 >= next_tick:
-                state = controller_inputs_mjc(model, data)
-                out = centroidal_np(state, ControllerCommand.from_dict(cmd), params)
+                out = centroidal_np(state_fn(), ControllerCommand.from_dict(cmd_now), params)
                 u_ff, F_star = out.u_ff, out.F_star
                 ticks += 1
                 while next_tick <= sim_t + 1e-9:
                     next_tick += ctrl_period
-            u = pd_torque(cmd["q_cmd"], data.qpos[7:], data.qvel[6:], kp, kd) + (u_ff if hybrid else 0.0)
+            u = pd_torque(cmd_now["q_cmd"], data.qpos[7:], data.qvel[6:], kp, kd) + (u_ff if hybrid else 0.0)
             u = np.clip(u, -tau, tau)
             data.ctrl[:] = u
+            if cfg.record_physics:
+                row = {"time": sim_t, "qpos": data.qpos, "qvel": data.qvel, "u": u, "u_ff": u_ff}
+                row["F_star"], row["ref_contact"] = F_star, sampler(cfg.start_time + sim_t)["contact"]
+                for key, d in (("q_cmd", n), ("u_ref", n), ("w", 2), ("xdot_cmd", 6)):
+                    row[key] = cmd_now.get(key, np.zeros(d))
+                for key, val in row.items():
+                    prec[key].append(np.array(val, dtype=np.float64, copy=True))
             mujoco.mj_step2(model, data)
+            if cfg.record_physics:
+                prec["tau"].append(data.qfrc_actuator[6:].copy())
+                prec["grf_z"].append(foot_vertical_grf(model, data, idx.floor_geom, idx.foot_bodies))
             phys += 1
+            past.append((data.qpos.copy(), data.qvel.copy()))
         if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
             raise FloatingPointError(f"deploy: simulation state became non-finite at policy step {k}")
         t_next = t + dt * dec
         ref_next = sampler(t_next)
-        history = np.concatenate([history[1:], observation_frame(meta, ref_next, data.qpos, data.qvel)[None]])
+        history = np.concatenate([history[1:], observation_frame(meta, ref_next, *past[0])[None]])
         R = data.xmat[1].reshape(3, 3)
         for key, val in (
-            ("time", t_next),
-            ("pos", data.qpos[:3]),
-            ("quat", data.qpos[3:7]),
-            ("lin_vel", data.qvel[:3]),
-            ("ang_vel", R @ data.qvel[3:6]),
-            ("rpos", ref_next["base_pos"]),
-            ("rquat", ref_next["base_quat"]),
-            ("rlin", ref_next["base_lin_vel"]),
-            ("rang", ref_next["base_ang_vel"]),
-            ("u_ff", u_ff),
-            ("u", u),
-            ("q", data.qpos[7:]),
-            ("u_ref", cmd.get("u_ref", np.zeros(n))),
-            ("w", cmd.get("w", np.zeros(2))),
-            ("F_star", F_star),
-        ):
+            ("time", t_next), ("pos", data.qpos[:3]), ("quat", data.qpos[3:7]), ("lin_vel", data.qvel[:3]),
+            ("ang_vel", R @ data.qvel[3:6]), ("rpos", ref_next["base_pos"]), ("rquat", ref_next["base_quat"]),
+            ("rlin", ref_next["base_lin_vel"]), ("rang", ref_next["base_ang_vel"]), ("u_ff", u_ff), ("u", u),
+            ("q", data.qpos[7:]), ("u_ref", cmd_now.get("u_ref", np.zeros(n))),
+            ("w", cmd_now.get("w", np.zeros(2))), ("F_star", F_star), ("obs", obs[0]), ("action", a),
+        ):  # fmt: skip
             rec[key].append(np.array(val, dtype=np.float64, copy=True))
     arr = {k: np.asarray(v) for k, v in rec.items()}
     return DeployResult(
         time=arr["time"],
         base=BaseTrajectory(arr["pos"], arr["quat"], arr["lin_vel"], arr["ang_vel"]),
         ref_base=BaseTrajectory(arr["rpos"], arr["rquat"], arr["rlin"], arr["rang"]),
-        logs={k: arr[k] for k in ("u_ff", "u", "u_ref", "w", "F_star", "q")},
+        logs={k: arr[k] for k in ("u_ff", "u", "u_ref", "w", "F_star", "q", "obs", "action")},
         controller_ticks=ticks,
         physics_steps=phys,
+        physics_dt=dt,
+        decimation=dec,
+        pushes_applied=applied_pushes,
+        physics={k: np.asarray(v) for k, v in prec.items()},
     )

@@ -1,29 +1,30 @@
-"""Sim-to-sim evaluation with the paper's five metrics (Sec. IV, metrics (a)-(e), Table V).
+"""Sim-to-sim evaluation with the paper's five metrics (Sec. V, metrics (a)-(e), Table V).
 
-``python -m hybridmimic_rl.eval.sim2sim --checkpoint PATH [--runs 5] [--controller-hz 500]``
+``python -m hybridmimic_rl.eval.sim2sim --checkpoint PATH [--runs 5] [--shift NAME ...]``
+``python -m hybridmimic_rl.eval.sim2sim --table CKPT [CKPT ...] --out-dir DIR [--runs 16] [--shift ...]``
 
 * ``q_train``: the checkpoint's policy (deterministic mean action) in the task's ``-Play`` twin
   env (no randomisation, no early termination, phase 0), same backend as training (mjc on cpu,
   warp on cuda), for the whole clip. Deterministic on mjc, so it is rolled out once.
 * ``q_eval``: the deploy loop (:func:`hybridmimic_rl.eval.deploy.run_deploy`: MuJoCo C, the exported
-  ONNX + metadata JSON, the same clip object), optionally with the centroidal controller at 350 Hz
-  as on the hardware, once per run with a seeded evaluation-time perturbation of the simulated
-  robot (:class:`PerturbCfg`: foot-floor friction and body masses, written into a perturbed MJCF).
+  ONNX + metadata JSON, the same clip object), once per run under the named domain shifts of
+  :mod:`hybridmimic_rl.eval.shifts` (default ``base``: friction and masses), each sampled per run.
 * Metrics (a)-(e) (:func:`hybridmimic_rl.eval.metrics.tracking_metrics`) per run, mean ± std over
-  the runs (:func:`~hybridmimic_rl.eval.metrics.summarize`).
+  the runs (:func:`~hybridmimic_rl.eval.metrics.summarize`); ``--table``: one Table V cell per
+  checkpoint (:mod:`hybridmimic_rl.eval.table`) and the paper's Figs. 3-5
+  (:mod:`hybridmimic_rl.eval.figures`).
 
 Falls: a rollout "fell" at the first policy step whose trunk violates BeyondMimic's anchor
 terminations against the reference (``|z - z_ref| > 0.25`` m or ``|g_z - g_z,ref| > 0.8``; the
 Play twin does not terminate, so this is checked here). A run whose train or eval rollout fell is
 scored over the common length before the first fall and flagged ``truncated``; a run with no
 common frame, or whose deploy state became non-finite, has no metrics and is left out of the
-summary (the report names it).
+summary (the report names it). A run "succeeded" when its deploy rollout did not fall.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 from dataclasses import asdict, dataclass, field
@@ -31,133 +32,66 @@ from pathlib import Path
 
 import numpy as np
 
+from hybridmimic_rl.eval.deploy import MODELS, DeployResult
+from hybridmimic_rl.eval.inputs import Sim2SimError, check_clip, clip_steps, load_inputs
+from hybridmimic_rl.eval.inputs import same_clip as same_clip
 from hybridmimic_rl.eval.metrics import BaseTrajectory, TrackingMetrics, summarize, tracking_metrics
 from hybridmimic_rl.eval.report import COLUMNS as COLUMNS  # re-exported for the CLI's users
 from hybridmimic_rl.eval.report import atomic_write_json, describe_run, markdown_table
+from hybridmimic_rl.eval.shifts import MJCF_SHIFTS, ShiftCfg, deploy_overrides, sample_shifts, shifted_mjcf
 from hybridmimic_rl.math.quat_np import quat_to_matrix
 
-REPORT_FORMAT = "hybridmimic-sim2sim-1"
-
-
-class Sim2SimError(ValueError):
-    """Bad input to the evaluation (checkpoint, clip, option); the message names it."""
-
-
-@dataclass
-class PerturbCfg:
-    """Evaluation-time perturbation of the simulated robot, sampled per run from ``seed + run``.
-
-    ``friction``: foot-floor sliding friction ``mu ~ U(lo, hi)`` (written to the foot geoms and the
-    floor, as the training backend's ``set_foot_friction``); ``mass_scale``: every body's mass and
-    rotational inertia times ``U(1 - a, 1 + a)`` (independently per body). ``None`` / 0: off.
-    """
-
-    friction: tuple[float, float] | None = (0.8, 1.2)
-    mass_scale: float = 0.03
-    seed: int = 0
-
-    @property
-    def active(self) -> bool:
-        return self.friction is not None or self.mass_scale > 0.0
+__all__ = ["COLUMNS", "Sim2SimCfg", "Sim2SimError", "Traces", "check_clip", "clip_steps", "evaluate", "main"]
+REPORT_FORMAT = "hybridmimic-sim2sim-2"
 
 
 @dataclass
 class Sim2SimCfg:
     runs: int = 5
-    controller_hz: float = 500.0
+    controller_hz: float | None = None  # None: 500 Hz (the rate shift: 350)
+    model: str | None = None  # controller model terms: MODELS; None: mujoco (the model shift: kinematic)
     backend: str | None = None  # training-env backend; None: warp on cuda, mjc on cpu
     device: str | None = None  # None: cuda if available
     motion: str | None = None  # clip file / built-in name; None: the checkpoint's
     allow_other_motion: bool = False  # evaluate on a clip other than the training clip
     steps: int | None = None  # policy steps; None: the whole clip
     export_dir: str | None = None  # None: <checkpoint dir>/exported
-    perturb: PerturbCfg = field(default_factory=PerturbCfg)
+    shifts: ShiftCfg = field(default_factory=ShiftCfg)
     fall_height: float = 0.25  # m, BeyondMimic's anchor-height termination
     fall_ori: float = 0.8  # BeyondMimic's anchor-orientation termination (projected gravity z)
+    record_first_run: bool = False  # keep run 0's per-physics-step logs (the figures)
 
     def validate(self) -> None:
         if not isinstance(self.runs, int) or self.runs < 1:
             raise Sim2SimError(f"--runs must be an int >= 1, got {self.runs!r}")
-        if self.controller_hz <= 0:
+        if self.controller_hz is not None and not self.controller_hz > 0:
             raise Sim2SimError(f"--controller-hz must be > 0, got {self.controller_hz}")
         if self.steps is not None and self.steps < 1:
             raise Sim2SimError(f"--steps must be >= 1, got {self.steps}")
-        f = self.perturb.friction
-        if f is not None and not (0.0 < f[0] <= f[1]):
-            raise Sim2SimError(f"friction range must satisfy 0 < lo <= hi, got {f}")
-        if not 0.0 <= self.perturb.mass_scale < 1.0:
-            raise Sim2SimError(f"mass scale must be in [0, 1), got {self.perturb.mass_scale}")
-
-
-# ------------------------------------------------------------------ inputs
-def same_clip(a, b) -> bool:
-    return (
-        a.joint_pos.shape == b.joint_pos.shape
-        and float(a.fps) == float(b.fps)
-        and np.allclose(a.joint_pos, b.joint_pos, atol=1e-6)
-        and np.allclose(a.body_pos_w, b.body_pos_w, atol=1e-6)
-    )
-
-
-def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False):
-    """Checkpoint + the clip both rollouts use, and whether that clip is the training clip
-    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare).
-
-    Errors (naming the file) for a bad checkpoint, an unloadable clip, and a ``motion`` that
-    differs from the checkpoint's training clip unless ``allow_other_motion``."""
-    from hybridmimic_rl.motion.library import load_motion
-    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
-
-    try:
-        ckpt = load_checkpoint(ckpt_path)
-    except CheckpointError as e:
-        raise Sim2SimError(str(e)) from e
-    trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
-    if motion is None and trained is None:
-        raise Sim2SimError(f"checkpoint {ckpt_path} names no motion (env_cfg.command.motion); pass --motion")
-    try:
-        trained_clip = load_motion(trained) if trained is not None else None
-    except (OSError, ValueError, KeyError) as e:
-        if motion is None:
+        if self.model is not None and self.model not in MODELS:
+            raise Sim2SimError(f"--model must be one of {MODELS}, got {self.model!r}")
+        self.shifts.validate()
+        names = self.shifts.names
+        if "rate" in names and self.controller_hz is not None and self.controller_hz != self.shifts.rate_hz:
             raise Sim2SimError(
-                f"the checkpoint's training clip {trained!r} cannot be loaded: {e}; pass --motion"
-            ) from e
-        trained_clip = None
-    if motion is None:
-        return ckpt, trained_clip, str(trained), True
-    try:
-        clip = load_motion(motion)
-    except (OSError, ValueError, KeyError) as e:
-        raise Sim2SimError(f"motion clip {motion!r} cannot be loaded: {e}") from e
-    same = None if trained_clip is None else same_clip(clip, trained_clip)
-    if same is False and not allow_other_motion:
-        raise Sim2SimError(
-            f"clip mismatch: --motion {motion!r} is not the clip checkpoint {ckpt_path} was trained on "
-            f"({trained!r}); pass --allow-other-motion to evaluate on another clip"
-        )
-    return ckpt, clip, str(motion), same
+                f"--shift rate runs the controller at {self.shifts.rate_hz} Hz; --controller-hz "
+                f"{self.controller_hz} contradicts it"
+            )
+        if "model" in names and self.model == "mujoco":
+            raise Sim2SimError(
+                "--shift model feeds the controller the kinematic model; --model mujoco contradicts it"
+            )
 
 
-def check_clip(clip, meta: dict, name: str) -> None:
-    """The clip must describe the robot the policy was exported for (joint and body order)."""
-    if list(clip.joint_names) != list(meta["joint_names"]):
-        raise Sim2SimError(
-            f"clip {name!r}: joint_names {list(clip.joint_names)} differ from the policy metadata's "
-            f"{list(meta['joint_names'])}"
-        )
-    if "body_names" in meta and list(clip.body_names) != list(meta["body_names"]):
-        raise Sim2SimError(f"clip {name!r}: body_names differ from the policy metadata's")
+@dataclass
+class Traces:
+    """What the figures need from one evaluation: the policy-step instants, the train rollout,
+    the reference, and run 0's deploy rollout (``None`` if it blew up)."""
 
-
-def clip_steps(duration: float, policy_dt: float, steps: int | None) -> int:
-    """Policy steps that stay inside the clip: the largest k with k dt + dt / 2 <= duration (the
-    Play twin's time-out rule), or ``steps`` if given (an error if it runs past the clip)."""
-    k_max = int(math.floor(duration / policy_dt - 0.5 + 1e-9))
-    if k_max < 1:
-        raise Sim2SimError(f"clip of {duration:.3f} s is shorter than one policy step ({policy_dt} s)")
-    if steps is not None and steps > k_max:
-        raise Sim2SimError(f"--steps {steps} runs past the clip ({k_max} policy steps of {policy_dt} s)")
-    return steps if steps is not None else k_max
+    time: np.ndarray
+    train: BaseTrajectory
+    ref: BaseTrajectory
+    deploy: DeployResult | None
 
 
 # ------------------------------------------------------------------ q_train: the Play twin
@@ -200,40 +134,6 @@ def base_from_states(states: np.ndarray, nq: int) -> BaseTrajectory:
     return BaseTrajectory(qpos[:, :3], qpos[:, 3:7], qvel[:, :3], np.einsum("tij,tj->ti", R, qvel[:, 3:6]))
 
 
-# ------------------------------------------------------------------ q_eval: perturbed MuJoCo C
-def sample_perturbation(p: PerturbCfg, run: int, nbody: int) -> dict:
-    gen = np.random.default_rng(p.seed + run)
-    mu = float(gen.uniform(*p.friction)) if p.friction is not None else None
-    a = p.mass_scale
-    scale = gen.uniform(1 - a, 1 + a, nbody) if a > 0 else np.ones(nbody)
-    return {"seed": p.seed + run, "foot_friction": mu, "mass_scale": [float(s) for s in scale]}
-
-
-def perturbed_mjcf(model_path: str | Path, pert: dict, out_path: Path) -> Path:
-    """Write the robot MJCF with ``pert`` applied (friction of foot geoms + floor, body masses)."""
-    import mujoco
-
-    from robots.t1 import constants as C
-
-    spec = mujoco.MjSpec.from_file(str(model_path))
-    if len(pert["mass_scale"]) != len(C.BODY_NAMES):
-        raise Sim2SimError(f"mass_scale needs {len(C.BODY_NAMES)} values, got {len(pert['mass_scale'])}")
-    for name, s in zip(C.BODY_NAMES, pert["mass_scale"], strict=True):
-        b = spec.body(name)
-        b.mass = b.mass * s
-        b.inertia = b.inertia * s
-    if pert["foot_friction"] is not None:
-        model = mujoco.MjModel.from_xml_path(str(model_path))
-        foot_ids = {model.body(b).id for b in C.FOOT_BODIES}
-        names = [model.geom(g).name for g in range(model.ngeom) if model.geom_bodyid[g] in foot_ids]
-        for gname in [*names, C.FLOOR_GEOM]:
-            if not gname:
-                raise Sim2SimError(f"{model_path}: an unnamed foot geom cannot be perturbed")
-            spec.geom(gname).friction[0] = pert["foot_friction"]
-    out_path.write_text(spec.to_xml())
-    return out_path
-
-
 # ------------------------------------------------------------------ falls and one run's score
 def fall_index(base: BaseTrajectory, ref: BaseTrajectory, height: float, ori: float) -> int | None:
     """First frame violating the anchor-height / anchor-orientation terminations, else None."""
@@ -262,6 +162,7 @@ def score_run(
         "eval_fell_at_s": None if f_eval is None else float(time[f_eval]),
         "common_steps": n,
         "truncated": n < len(time),
+        "success": f_eval is None,
         "metrics": None,
     }
     if n > 0:
@@ -270,13 +171,13 @@ def score_run(
 
 
 # ------------------------------------------------------------------ the evaluation
-def evaluate(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) -> dict:
-    """Run q_train once and q_eval ``cfg.runs`` times; the JSON-able report."""
+def evaluate_detailed(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) -> tuple[dict, Traces]:
+    """Run q_train once and q_eval ``cfg.runs`` times; the JSON-able report and the figures' traces."""
     import torch
 
     from hybridmimic_rl.eval.deploy import ClipSampler, DeployCfg, run_deploy
     from hybridmimic_rl.rl.export import export_checkpoint, load_metadata
-    from robots.t1.constants import BODY_NAMES, T1_XML
+    from robots.t1.constants import T1_XML
 
     cfg = cfg or Sim2SimCfg()
     cfg.validate()
@@ -295,6 +196,8 @@ def evaluate(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) ->
     policy_dt = float(meta["policy_dt"])
     steps = clip_steps(ClipSampler(clip).duration, policy_dt, cfg.steps)
     time = policy_dt * np.arange(1, steps + 1)
+    hz = cfg.controller_hz if cfg.controller_hz is not None else 500.0
+    model = cfg.model or "mujoco"
 
     log(f"[sim2sim] q_train: {ckpt['infos']['task_id']}-Play twin, {steps} policy steps ...")
     train, _ = train_rollout(ckpt, clip, steps, cfg.backend, device)
@@ -304,23 +207,38 @@ def evaluate(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) ->
     ref = BaseTrajectory(
         *(np.array([r[k] for r in refs]) for k in ("base_pos", "base_quat", "base_lin_vel", "base_ang_vel"))
     )
-    runs = []
+    names = ", ".join(cfg.shifts.names) or "none"
+    log(f"[sim2sim] q_eval: {cfg.runs} deploy runs, shifts: {names}")
+    runs, first = [], None
     with tempfile.TemporaryDirectory(prefix="sim2sim_") as tmp:
         for i in range(cfg.runs):
-            pert = sample_perturbation(cfg.perturb, i, len(BODY_NAMES)) if cfg.perturb.active else None
-            model_path = perturbed_mjcf(T1_XML, pert, Path(tmp) / f"run{i}.xml") if pert else T1_XML
-            dcfg = DeployCfg(controller_hz=cfg.controller_hz, steps=steps, model_path=model_path)
+            samples = sample_shifts(cfg.shifts, i, float(meta["physics_dt"]), steps * policy_dt)
+            mjcf = any(k in samples for k in MJCF_SHIFTS)
+            model_path = shifted_mjcf(T1_XML, samples, Path(tmp) / f"run{i}.xml") if mjcf else T1_XML
+            kw = {"model": model, **deploy_overrides(samples, hz)}
+            rec = cfg.record_first_run and i == 0
+            dcfg = DeployCfg(steps=steps, model_path=model_path, record_physics=rec, **kw)
             try:
                 res = run_deploy(onnx_path, meta_path, clip, dcfg)
                 run = score_run(train, res.base, ref, time, cfg)
+                first = res if i == 0 else first
             except FloatingPointError as e:  # the deploy state blew up: no trajectory to score
-                run = {"steps": steps, "common_steps": 0, "truncated": True, "metrics": None, "error": str(e)}
-            run["run"], run["perturbation"] = i, pert
+                run = {"steps": steps, "common_steps": 0, "truncated": True, "success": False,
+                       "metrics": None, "error": str(e)}  # fmt: skip
+            deploy = {
+                "controller_hz": dcfg.controller_hz,
+                "model": dcfg.model,
+                "physics_dt": deploy_physics_dt(dcfg, meta),
+                "obs_delay_steps": dcfg.obs_delay_steps,
+                "action_delay_steps": dcfg.action_delay_steps,
+                "pushes": len(dcfg.pushes),
+            }
+            run = {"run": i, **run, "shifts": samples, "deploy": deploy}
             runs.append(run)
-            log("[sim2sim] " + describe_run(run))
+            log(f"[sim2sim] {i + 1}/{cfg.runs} " + describe_run(run))
     scored = [TrackingMetrics(**r["metrics"]) for r in runs if r["metrics"] is not None]
     summary = {k: {"mean": m, "std": sd} for k, (m, sd) in summarize(scored).items()} if scored else None
-    return {
+    report = {
         "format": REPORT_FORMAT,
         "checkpoint": str(ckpt_path),
         "task_id": ckpt["infos"]["task_id"],
@@ -331,26 +249,47 @@ def evaluate(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) ->
         "train_env": {"backend": cfg.backend or ("warp" if "cuda" in device else "mjc"), "device": device},
         "eval_sim": "mujoco-c deploy loop (ONNX + metadata)",
         "onnx": str(onnx_path),
-        "controller_hz": cfg.controller_hz,
+        "controller_hz": runs[0]["deploy"]["controller_hz"],
+        "model": runs[0]["deploy"]["model"],
         "policy_dt": policy_dt,
         "steps": steps,
-        "perturbation": asdict(cfg.perturb) if cfg.perturb.active else None,
+        "shifts": list(cfg.shifts.names),
+        "shift_cfg": asdict(cfg.shifts),
         "fall_criterion": {"anchor_height_m": cfg.fall_height, "anchor_ori_gz": cfg.fall_ori},
         "train_steps": int(train.pos.shape[0]),
         "runs": runs,
         "runs_scored": len(scored),
+        "successes": sum(bool(r["success"]) for r in runs),
         "any_truncated": any(r["truncated"] for r in runs),
         "summary": summary,
     }
+    return report, Traces(time, train, ref, first)
 
 
-def main(argv: list[str] | None = None) -> int:
+def deploy_physics_dt(dcfg, meta: dict) -> float:
+    """The physics step a deploy config runs at (its own, else the metadata's)."""
+    return float(dcfg.physics_dt) if dcfg.physics_dt is not None else float(meta["physics_dt"])
+
+
+def evaluate(ckpt_path: str | Path, cfg: Sim2SimCfg | None = None, log=print) -> dict:
+    """:func:`evaluate_detailed`'s report."""
+    return evaluate_detailed(ckpt_path, cfg, log)[0]
+
+
+# ------------------------------------------------------------------ command line
+def parser() -> argparse.ArgumentParser:
+    from hybridmimic_rl.eval.shifts import SHIFT_NAMES
+
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--runs", type=int, default=5)
-    p.add_argument(
-        "--controller-hz", type=float, default=500.0, help="deploy controller rate (350: hardware)"
-    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint", help="evaluate one checkpoint")
+    src.add_argument("--table", nargs="+", metavar="CKPT", help="Table V over checkpoints (task x variant)")
+    p.add_argument("--out-dir", default=None, help="--table: where table.md/.csv, runs.csv, figures go")
+    p.add_argument("--runs", type=int, default=None, help="runs per checkpoint (default 5; --table: 16)")
+    p.add_argument("--shift", nargs="+", default=None, metavar="NAME",
+                   help=f"domain shifts: {', '.join(SHIFT_NAMES)}, all, none (default: base)")  # fmt: skip
+    p.add_argument("--model", default=None, choices=list(MODELS), help="controller model (default mujoco)")
+    p.add_argument("--controller-hz", type=float, default=None, help="deploy controller rate (default 500)")
     p.add_argument("--out", default=None, help="JSON report (default: <checkpoint dir>/sim2sim.json)")
     p.add_argument("--markdown", action="store_true", help="print the Table V style Markdown table")
     p.add_argument("--motion", default=None, help="clip file / built-in name (default: the checkpoint's)")
@@ -359,18 +298,41 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backend", default=None, choices=["mjc", "warp"], help="training-env backend")
     p.add_argument("--device", default=None)
     p.add_argument("--export-dir", default=None, help="ONNX + metadata folder (default: <ckpt dir>/exported)")
-    p.add_argument("--friction", type=float, nargs=2, default=(0.8, 1.2), metavar=("LO", "HI"))
-    p.add_argument("--mass-scale", type=float, default=0.03, help="body masses x U(1-a, 1+a)")
+    p.add_argument("--friction", type=float, nargs=2, default=(0.8, 1.2), metavar=("LO", "HI"), help="base")
+    p.add_argument("--mass-scale", type=float, default=0.03, help="base: body masses x U(1-a, 1+a)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-perturb", action="store_true", help="nominal model in every run")
-    a = p.parse_args(argv)
-    off = a.no_perturb
-    perturb = PerturbCfg(None if off else tuple(a.friction), 0.0 if off else a.mass_scale, a.seed)
-    cfg = Sim2SimCfg(
-        runs=a.runs, controller_hz=a.controller_hz, backend=a.backend, device=a.device, motion=a.motion,
-        allow_other_motion=a.allow_other_motion, steps=a.steps, export_dir=a.export_dir, perturb=perturb,
-    )  # fmt: skip
+    p.add_argument("--no-perturb", action="store_true", help="same as --shift none")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hybridmimic_rl.eval.shifts import parse_shifts
+
+    a = parser().parse_args(argv)
     try:
+        if a.no_perturb and a.shift:
+            raise Sim2SimError(f"--no-perturb means --shift none; it contradicts --shift {' '.join(a.shift)}")
+        names = parse_shifts(["none"] if a.no_perturb else a.shift or ["base"])
+        shifts = ShiftCfg(names=names, seed=a.seed, friction=tuple(a.friction), mass_scale=a.mass_scale)
+        runs = a.runs if a.runs is not None else (16 if a.table else 5)
+        cfg = Sim2SimCfg(
+            runs=runs, controller_hz=a.controller_hz, model=a.model,
+            backend=a.backend, device=a.device, motion=a.motion, allow_other_motion=a.allow_other_motion,
+            steps=a.steps, export_dir=a.export_dir, shifts=shifts,
+        )  # fmt: skip
+        if a.table:
+            from hybridmimic_rl.eval.table import run_table
+
+            if a.out_dir is None:
+                raise Sim2SimError("--table needs --out-dir DIR (table.md, table.csv, runs.csv, fig*.png)")
+            if a.export_dir or a.out:
+                raise Sim2SimError(
+                    "--table writes its exports and JSON under --out-dir; drop --export-dir/--out"
+                )
+            out = run_table(a.table, cfg, Path(a.out_dir))
+            print(out["markdown"])
+            print(f"[sim2sim] wrote {', '.join(str(p) for p in out['files'])}")
+            return 0
         report = evaluate(a.checkpoint, cfg)
     except Sim2SimError as e:
         print(f"sim2sim: error: {e}", file=sys.stderr)

@@ -1,0 +1,83 @@
+"""Inputs of the sim-to-sim evaluation: the checkpoint, the clip both rollouts use (the training
+clip unless allowed otherwise), the clip against the exported policy's robot, the clip length."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+class Sim2SimError(ValueError):
+    """Bad input to the evaluation (checkpoint, clip, option); the message names it."""
+
+
+def same_clip(a, b) -> bool:
+    return (
+        a.joint_pos.shape == b.joint_pos.shape
+        and float(a.fps) == float(b.fps)
+        and np.allclose(a.joint_pos, b.joint_pos, atol=1e-6)
+        and np.allclose(a.body_pos_w, b.body_pos_w, atol=1e-6)
+    )
+
+
+def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False):
+    """Checkpoint + the clip both rollouts use, and whether that clip is the training clip
+    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare).
+
+    Errors (naming the file) for a bad checkpoint, an unloadable clip, and a ``motion`` that
+    differs from the checkpoint's training clip unless ``allow_other_motion``."""
+    from hybridmimic_rl.motion.library import load_motion
+    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
+
+    try:
+        ckpt = load_checkpoint(ckpt_path)
+    except CheckpointError as e:
+        raise Sim2SimError(str(e)) from e
+    trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
+    if motion is None and trained is None:
+        raise Sim2SimError(f"checkpoint {ckpt_path} names no motion (env_cfg.command.motion); pass --motion")
+    try:
+        trained_clip = load_motion(trained) if trained is not None else None
+    except (OSError, ValueError, KeyError) as e:
+        if motion is None:
+            raise Sim2SimError(
+                f"the checkpoint's training clip {trained!r} cannot be loaded: {e}; pass --motion"
+            ) from e
+        trained_clip = None
+    if motion is None:
+        return ckpt, trained_clip, str(trained), True
+    try:
+        clip = load_motion(motion)
+    except (OSError, ValueError, KeyError) as e:
+        raise Sim2SimError(f"motion clip {motion!r} cannot be loaded: {e}") from e
+    same = None if trained_clip is None else same_clip(clip, trained_clip)
+    if same is False and not allow_other_motion:
+        raise Sim2SimError(
+            f"clip mismatch: --motion {motion!r} is not the clip checkpoint {ckpt_path} was trained on "
+            f"({trained!r}); pass --allow-other-motion to evaluate on another clip"
+        )
+    return ckpt, clip, str(motion), same
+
+
+def check_clip(clip, meta: dict, name: str) -> None:
+    """The clip must describe the robot the policy was exported for (joint and body order)."""
+    if list(clip.joint_names) != list(meta["joint_names"]):
+        raise Sim2SimError(
+            f"clip {name!r}: joint_names {list(clip.joint_names)} differ from the policy metadata's "
+            f"{list(meta['joint_names'])}"
+        )
+    if "body_names" in meta and list(clip.body_names) != list(meta["body_names"]):
+        raise Sim2SimError(f"clip {name!r}: body_names differ from the policy metadata's")
+
+
+def clip_steps(duration: float, policy_dt: float, steps: int | None) -> int:
+    """Policy steps that stay inside the clip: the largest k with k dt + dt / 2 <= duration (the
+    Play twin's time-out rule), or ``steps`` if given (an error if it runs past the clip)."""
+    k_max = int(math.floor(duration / policy_dt - 0.5 + 1e-9))
+    if k_max < 1:
+        raise Sim2SimError(f"clip of {duration:.3f} s is shorter than one policy step ({policy_dt} s)")
+    if steps is not None and steps > k_max:
+        raise Sim2SimError(f"--steps {steps} runs past the clip ({k_max} policy steps of {policy_dt} s)")
+    return steps if steps is not None else k_max

@@ -1,0 +1,199 @@
+"""The paper's Table V over several checkpoints: one cell per (task, variant), metrics (a)-(e) as
+mean ± std over the runs, the lowest and second-lowest mean of each task marked (Table V: bold /
+underlined), and the per-run success (the deploy rollout did not fall).
+
+``python -m hybridmimic_rl.eval.sim2sim --table CKPT [CKPT ...] --out-dir DIR [--runs 16] [--shift ...]``
+writes ``DIR/table.md`` (Markdown: ``**best**``, ``<u>second</u>``), ``DIR/table.csv`` (one row per
+cell, a ``<metric>_mark`` column: ``best`` / ``second`` / empty), ``DIR/runs.csv`` (one row per run),
+``DIR/table.json`` (every cell's full report) and the paper's Figs. 3-5 per task
+(:mod:`hybridmimic_rl.eval.figures`). Every cell runs the same shifts with the same seeds, so run
+``i`` of every cell meets the same perturbed robot (a paired comparison). A task is the clip the
+checkpoint is evaluated on (its file stem or built-in name).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+from hybridmimic_rl.eval.inputs import Sim2SimError, load_inputs
+from hybridmimic_rl.eval.report import COLUMNS, fmt
+
+VARIANT_LABELS = {
+    "beyondmimic": "BeyondMimic",
+    "hybrid_fcs": "HybridMimic+FCS",
+    "hybrid_fcs_rtc": "HybridMimic+FCS-RTC",
+    "hybrid": "HybridMimic",
+}
+VARIANT_ORDER = tuple(VARIANT_LABELS)  # Table V's row order within a task
+METRICS = tuple(k for k, _ in COLUMNS)
+TABLE_FORMAT = "hybridmimic-sim2sim-table-1"
+
+
+@dataclass
+class Cell:
+    """One Table V cell: a checkpoint's runs on one task."""
+
+    task: str
+    variant: str
+    checkpoint: str
+    stats: dict[str, tuple[float, float]] | None  # metric -> (mean, std); None: no run scored
+    runs: list[dict]  # the report's runs
+
+    @property
+    def label(self) -> str:
+        return VARIANT_LABELS.get(self.variant, self.variant)
+
+    @property
+    def successes(self) -> int:
+        return sum(bool(r.get("success")) for r in self.runs)
+
+
+def task_name(motion: str) -> str:
+    """The task a clip stands for: its file stem (``data/walk.npz`` → ``walk``) or built-in name."""
+    return Path(str(motion)).stem
+
+
+def cell_from_report(report: dict) -> Cell:
+    s = report["summary"]
+    stats = None if s is None else {k: (float(s[k]["mean"]), float(s[k]["std"])) for k in METRICS}
+    return Cell(task_name(report["motion"]), report["variant"], report["checkpoint"], stats, report["runs"])
+
+
+def sorted_cells(cells: list[Cell]) -> list[Cell]:
+    """Tasks in order of first appearance, Table V's variant order within each."""
+    tasks = list(dict.fromkeys(c.task for c in cells))
+    rank = {v: i for i, v in enumerate(VARIANT_ORDER)}
+    return sorted(cells, key=lambda c: (tasks.index(c.task), rank.get(c.variant, len(rank)), c.variant))
+
+
+def marks(cells: list[Cell]) -> dict[tuple[int, str], str]:
+    """``{(cell index, metric): "best" | "second"}``: per task and metric the lowest mean (ties all
+    best) and the next lowest distinct mean; cells without scored runs take no part."""
+    out: dict[tuple[int, str], str] = {}
+    for task in dict.fromkeys(c.task for c in cells):
+        idx = [i for i, c in enumerate(cells) if c.task == task and c.stats is not None]
+        for m in METRICS:
+            values = sorted({cells[i].stats[m][0] for i in idx})  # type: ignore[index]
+            for i in idx:
+                v = cells[i].stats[m][0]  # type: ignore[index]
+                if v == values[0]:
+                    out[(i, m)] = "best"
+                elif len(values) > 1 and v == values[1]:
+                    out[(i, m)] = "second"
+    return out
+
+
+def caption(cfg) -> str:
+    names = ", ".join(cfg.shifts.names) or "none (nominal robot)"
+    return (
+        f"Sim-to-sim tracking errors (Table V layout): training env (q_train) vs the MuJoCo C deploy loop "
+        f"(q_eval), shifts: {names}; {cfg.runs} runs per cell (seeds {cfg.shifts.seed}.."
+        f"{cfg.shifts.seed + cfg.runs - 1}), mean ± std over the scored runs; **bold**: lowest, "
+        "<u>underlined</u>: second lowest of the task; Success: runs whose deploy rollout did not fall."
+    )
+
+
+def table_markdown(cells: list[Cell], title: str = "") -> str:
+    mk = marks(cells)
+    head = "| Task | Model | " + " | ".join(t for _, t in COLUMNS) + " | Success |"
+    lines = ([title, ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 3)]
+    prev = None
+    for i, c in enumerate(cells):
+        row = [c.task if c.task != prev else "", c.label]
+        prev = c.task
+        for m in METRICS:
+            if c.stats is None:
+                row.append("–")
+                continue
+            s = f"{fmt(c.stats[m][0])} ± {fmt(c.stats[m][1])}"
+            row.append({"best": f"**{s}**", "second": f"<u>{s}</u>"}.get(mk.get((i, m), ""), s))
+        row.append(f"{c.successes}/{len(c.runs)}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def table_csv(cells: list[Cell]) -> str:
+    mk = marks(cells)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["task", "variant", "model", "checkpoint", "runs", "runs_scored", "successes", "success_rate"]
+               + [f"{m}_{x}" for m in METRICS for x in ("mean", "std", "mark")])  # fmt: skip
+    for i, c in enumerate(cells):
+        scored = sum(r["metrics"] is not None for r in c.runs)
+        row = [c.task, c.variant, c.label, c.checkpoint, len(c.runs), scored, c.successes,
+               f"{c.successes / len(c.runs):.4f}"]  # fmt: skip
+        for m in METRICS:
+            if c.stats is None:
+                row += ["", "", ""]
+            else:
+                row += [repr(c.stats[m][0]), repr(c.stats[m][1]), mk.get((i, m), "")]
+        w.writerow(row)
+    return buf.getvalue()
+
+
+def runs_csv(cells: list[Cell]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["task", "variant", "checkpoint", "run", "success", "eval_fell_at_s", "train_fell_at_s",
+                "truncated", "common_steps", "steps", "error", *METRICS])  # fmt: skip
+    for c in cells:
+        for r in c.runs:
+            met = r["metrics"] or {}
+            fell = (r.get("eval_fell_at_s"), r.get("train_fell_at_s"))
+            w.writerow([c.task, c.variant, c.checkpoint, r["run"], bool(r["success"]), *fell, r["truncated"],
+                        r["common_steps"], r["steps"], r.get("error", ""),
+                        *(repr(met[m]) if m in met else "" for m in METRICS)])  # fmt: skip
+    return buf.getvalue()
+
+
+def check_cells(ckpts: list[str], cfg) -> list[tuple[str, str]]:
+    """``(task, variant)`` of every checkpoint before anything runs; an error names a duplicate."""
+    seen: dict[tuple[str, str], str] = {}
+    for ck in ckpts:
+        ckpt, _clip, motion, _same = load_inputs(ck, cfg.motion, cfg.allow_other_motion)
+        key = (task_name(motion), str(ckpt["infos"]["variant"]))
+        if key in seen:
+            raise Sim2SimError(
+                f"checkpoints {seen[key]} and {ck} are both task {key[0]!r} x variant {key[1]!r}"
+            )
+        seen[key] = ck
+    return list(seen)
+
+
+def run_table(ckpts: list[str], cfg, out_dir: Path, log=print) -> dict:
+    """Evaluate every checkpoint under ``cfg`` and write the table files and figures to ``out_dir``."""
+    from hybridmimic_rl.eval.figures import task_figures
+    from hybridmimic_rl.eval.report import atomic_write_json
+    from hybridmimic_rl.eval.sim2sim import evaluate_detailed
+
+    cfg.validate()
+    keys = check_cells(ckpts, cfg)
+    if cfg.runs < 16:
+        log(f"[table] note: {cfg.runs} runs per cell (the paper's protocol here is >= 16)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cells, traces, reports = [], {}, []
+    for i, (ck, key) in enumerate(zip(ckpts, keys, strict=True)):
+        log(f"[table] cell {i + 1}/{len(ckpts)}: task {key[0]} x {VARIANT_LABELS.get(key[1], key[1])} ({ck})")
+        export = str(out_dir / "exported" / f"{i:02d}_{key[1]}")
+        c = dataclasses.replace(cfg, export_dir=export, record_first_run=True)
+        report, tr = evaluate_detailed(ck, c, log)
+        cell = cell_from_report(report)
+        cells.append(cell)
+        traces[(cell.task, cell.variant)] = tr
+        reports.append(report)
+    cells = sorted_cells(cells)
+    md = table_markdown(cells, caption(cfg))
+    files = [out_dir / n for n in ("table.md", "table.csv", "runs.csv", "table.json")]
+    files[0].write_text(md + "\n")
+    files[1].write_text(table_csv(cells))
+    files[2].write_text(runs_csv(cells))
+    atomic_write_json(files[3], {"format": TABLE_FORMAT, "caption": caption(cfg), "cells": reports})
+    for task in dict.fromkeys(c.task for c in cells):
+        entries = [(c.label, c.variant, traces[(c.task, c.variant)]) for c in cells if c.task == task]
+        files += task_figures(task, entries, out_dir)
+        log(f"[table] figures of task {task} written")
+    return {"markdown": md, "files": files, "cells": cells}

@@ -1,0 +1,124 @@
+"""The paper's Table V writer (best / second best marks on hand-made numbers) and an end-to-end
+``--table`` from two tiny CPU checkpoints (HybridMimic and BeyondMimic): Markdown, CSVs, Figs. 3-5."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import pytest
+from support import make_sway_clip, train_tiny
+
+from hybridmimic_rl.eval import sim2sim as S
+from hybridmimic_rl.eval import table as T
+
+KEYS = T.METRICS
+
+
+def cell(task: str, variant: str, means: list[float] | None, successes: int = 3) -> T.Cell:
+    stats = None if means is None else {k: (m, 0.01) for k, m in zip(KEYS, means, strict=True)}
+    runs = [{"run": i, "success": i < successes, "metrics": None if means is None else {}} for i in range(3)]
+    return T.Cell(task, variant, f"{task}_{variant}.pt", stats, runs)
+
+
+def hand_made() -> list[T.Cell]:
+    return T.sorted_cells([
+        cell("walk", "hybrid", [0.30, 0.10, 0.20, 0.5, 0.5]),
+        cell("walk", "beyondmimic", [0.40, 0.30, 0.10, 0.5, 0.4], successes=2),
+        cell("walk", "hybrid_fcs", [0.35, 0.20, 0.30, 0.6, 0.4]),
+        cell("walk", "hybrid_fcs_rtc", None),  # nothing scored: no mark, "–"
+        cell("jump", "hybrid", [0.9, 0.9, 0.9, 0.9, 0.9]),
+        cell("jump", "beyondmimic", [0.1, 0.1, 0.1, 0.1, 0.1]),
+    ])  # fmt: skip
+
+
+def test_marks_best_and_second_best_per_task_and_metric():
+    cells = hand_made()
+    assert [(c.task, c.variant) for c in cells] == [
+        ("walk", "beyondmimic"), ("walk", "hybrid_fcs"), ("walk", "hybrid_fcs_rtc"), ("walk", "hybrid"),
+        ("jump", "beyondmimic"), ("jump", "hybrid"),
+    ]  # fmt: skip  (Table V's row order: BeyondMimic, +FCS, +FCS-RTC, HybridMimic)
+    mk = T.marks(cells)
+    col = {k: {cells[i].variant + "@" + cells[i].task: v for (i, m), v in mk.items() if m == k} for k in KEYS}
+    assert col[KEYS[0]] == {"hybrid@walk": "best", "hybrid_fcs@walk": "second",
+                            "beyondmimic@jump": "best", "hybrid@jump": "second"}  # fmt: skip
+    assert col[KEYS[1]]["hybrid@walk"] == "best" and col[KEYS[1]]["hybrid_fcs@walk"] == "second"
+    assert col[KEYS[2]]["beyondmimic@walk"] == "best" and col[KEYS[2]]["hybrid@walk"] == "second"
+    # a tie at the lowest value: both best, the next value second
+    assert col[KEYS[3]] == {"beyondmimic@walk": "best", "hybrid@walk": "best", "hybrid_fcs@walk": "second",
+                            "beyondmimic@jump": "best", "hybrid@jump": "second"}  # fmt: skip
+    assert col[KEYS[4]]["beyondmimic@walk"] == col[KEYS[4]]["hybrid_fcs@walk"] == "best"
+    assert col[KEYS[4]]["hybrid@walk"] == "second"
+    assert not any(cells[i].variant == "hybrid_fcs_rtc" for i, _ in mk)
+
+    md = T.table_markdown(cells, "caption")
+    rows = {r[2].strip(): r for r in (line.split("|") for line in md.splitlines()[4:8])}
+    assert rows["HybridMimic"][3].strip() == "**0.3000 ± 0.0100**"
+    assert rows["HybridMimic+FCS"][3].strip() == "<u>0.3500 ± 0.0100</u>"
+    assert rows["BeyondMimic"][3].strip() == "0.4000 ± 0.0100" and rows["BeyondMimic"][-2].strip() == "2/3"
+    assert rows["HybridMimic+FCS-RTC"][3].strip() == "–"
+    assert md.splitlines()[0] == "caption" and "| jump | BeyondMimic | **0.1000 ± 0.0100**" in md
+
+    got = list(csv.DictReader(io.StringIO(T.table_csv(cells))))
+    assert [(r["task"], r["variant"]) for r in got] == [(c.task, c.variant) for c in cells]
+    by = {(r["task"], r["variant"]): r for r in got}
+    assert by[("walk", "hybrid")][KEYS[0] + "_mark"] == "best"
+    assert by[("walk", "hybrid_fcs")][KEYS[0] + "_mark"] == "second"
+    assert by[("walk", "beyondmimic")][KEYS[0] + "_mark"] == ""
+    assert float(by[("walk", "hybrid")][KEYS[0] + "_mean"]) == 0.30
+    bm = by[("walk", "beyondmimic")]
+    assert bm["successes"] == "2" and bm["success_rate"] == "0.6667"
+
+
+@pytest.fixture(scope="module")
+def two_checkpoints(tmp_path_factory):
+    d = tmp_path_factory.mktemp("table")
+    clip = make_sway_clip(d / "sway.npz")
+    out = []
+    for task in ("T1-Walk-Hybrid", "T1-Walk-BeyondMimic"):
+        train_tiny(d / task, clip, iters=1, task=task)
+        out.append(str(d / task / "run" / "model_1.pt"))
+    return d, out
+
+
+def test_table_end_to_end_writes_markdown_csv_and_the_three_figures(two_checkpoints, capsys):
+    d, cks = two_checkpoints
+    out = d / "out"
+    argv = ["--table", *cks, "--out-dir", str(out), "--runs", "2", "--steps", "15", "--shift", "all"]
+    assert S.main(argv) == 0
+    printed = capsys.readouterr().out
+    md = (out / "table.md").read_text()
+    assert "shifts: base, engine, robot, latency, rate, model, push; 2 runs per cell" in md
+    assert md.strip() in printed
+    body = [line for line in md.splitlines() if line.startswith("| sway") or line.startswith("|  |")]
+    assert [line.split("|")[2].strip() for line in body] == ["BeyondMimic", "HybridMimic"]
+    for k in range(3, 8):  # two cells, distinct means: one best and one second per metric column
+        marks = sorted("**" in line.split("|")[k] or "<u>" in line.split("|")[k] for line in body)
+        assert marks == [True, True]
+        assert sum("**" in line.split("|")[k] for line in body) == 1
+    rows = list(csv.DictReader((out / "table.csv").open()))
+    assert [r["variant"] for r in rows] == ["beyondmimic", "hybrid"]
+    assert sorted(r[KEYS[0] + "_mark"] for r in rows) == ["best", "second"]
+    assert all(r["runs"] == "2" for r in rows)
+    runs = list(csv.DictReader((out / "runs.csv").open()))
+    assert len(runs) == 4 and all(r["success"] in ("True", "False") for r in runs)
+    rep = json.loads((out / "table.json").read_text())
+    assert rep["format"] == T.TABLE_FORMAT and len(rep["cells"]) == 2
+    for c in rep["cells"]:  # every shift recorded with its sampled values, the same for both cells
+        assert set(c["runs"][0]["shifts"]) == {"base", "engine", "robot", "latency", "rate", "model", "push"}
+        assert c["runs"][0]["deploy"]["physics_dt"] == 0.001
+        assert c["runs"][0]["deploy"]["model"] == "kinematic"
+    assert rep["cells"][0]["runs"][1]["shifts"] == rep["cells"][1]["runs"][1]["shifts"]  # paired runs
+    for n in (3, 4, 5):
+        png = out / f"fig{n}_sway.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_table_rejects_a_duplicate_cell_and_a_missing_out_dir(two_checkpoints, capsys):
+    d, cks = two_checkpoints
+    assert S.main(["--table", cks[0], cks[0], "--out-dir", str(d / "dup")]) == 2
+    assert "are both task 'sway' x variant 'hybrid'" in capsys.readouterr().err
+    assert S.main(["--table", cks[0]]) == 2
+    assert "--table needs --out-dir" in capsys.readouterr().err
+    assert not (d / "dup").exists()  # nothing ran
