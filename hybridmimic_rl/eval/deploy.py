@@ -196,7 +196,7 @@ def _rollout(cfg, meta, model, data, idx, sess, sampler, n_policy, dt, dec, para
     frame = observation_frame(meta, ref, *past[0])
     history = np.repeat(frame[None], hist_len, axis=0)
     pending: deque = deque()  # (physics step it takes effect, command)
-    pushes = sorted((float(t), np.asarray(dv, dtype=np.float64)) for t, dv in cfg.pushes)
+    pushes = sorted(((float(t), np.asarray(dv, float)) for t, dv in cfg.pushes), key=lambda p: p[0])
     push_i, applied_pushes = 0, []
 
     n = len(kp)
