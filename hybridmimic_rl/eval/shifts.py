@@ -30,8 +30,9 @@ along one axis (docs/EVAL.md says why each range):
 ==========  ====================================================================================
 
 Seeds: run ``i`` draws ``base`` from ``default_rng(seed + i)`` (the values of the former
-``PerturbCfg``) and shift ``s`` from ``default_rng([seed + i, id(s)])``: adding a shift does not
-change another's values, and the same run index gets the same shifts for every checkpoint.
+``PerturbCfg``) and shift ``s`` from ``default_rng([seed + i, SHIFT_NAMES.index(s)])``: adding a
+shift does not change another's values, and the same run index gets the same shifts for every
+checkpoint.
 Masses of ``base`` and ``robot`` multiply.
 """
 

@@ -47,6 +47,8 @@ REPORT_FORMAT = "hybridmimic-sim2sim-2"
 
 @dataclass
 class Sim2SimCfg:
+    """One evaluation: runs, the deploy controller's rate and model, the clip, the shifts."""
+
     runs: int = 5
     controller_hz: float | None = None  # None: 500 Hz (the rate shift: 350)
     model: str | None = None  # controller model terms: MODELS; None: mujoco (the model shift: kinematic)
