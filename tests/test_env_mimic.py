@@ -210,6 +210,13 @@ def test_fcs_schedule_is_reference_foot_height():
     np.testing.assert_array_equal(contact_schedule(clip, contact_speed=0.3)[26:34], 0.0)
     env = make_env(clip, "hybrid_fcs", events__enabled=False)
     np.testing.assert_array_equal(env.motion.contact.numpy(), fcs)
+    # the deploy loop follows the same rule from the exported metadata
+    from hybridmimic_rl.eval.deploy_io import fcs_schedule
+
+    meta = {"controller": {"fcs": True, "fcs_contact_height": 0.007, "fcs_contact_speed": None}}
+    np.testing.assert_array_equal(fcs_schedule(meta, clip), fcs)
+    assert fcs_schedule({"controller": {"fcs": False}}, clip) is None
+    assert fcs_schedule({"controller": None}, clip) is None
 
 
 def test_critic_reads_clean_baseline_and_privileged_history(clip):

@@ -51,6 +51,7 @@ from hybridmimic_rl.eval.deploy_io import (
     ClipSampler,
     controller_params,
     decode_action,
+    fcs_schedule,
     foot_vertical_grf,
     initial_state,
     observation_frame,
@@ -174,7 +175,7 @@ def run_deploy(
     data = mujoco.MjData(model)
     idx = build_index(model)
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    sampler = ClipSampler(clip)
+    sampler = ClipSampler(clip, fcs_schedule(meta, clip))
     n_policy = cfg.steps if cfg.steps is not None else int((sampler.duration - cfg.start_time) / policy_dt)
     hybrid = meta["controller"] is not None
     params = controller_params(meta) if hybrid else None

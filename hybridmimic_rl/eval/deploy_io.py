@@ -18,10 +18,23 @@ from hybridmimic_rl.control import CentroidalParams
 from hybridmimic_rl.math.quat_np import quat_apply, quat_apply_inverse, yaw_quat
 
 
+def fcs_schedule(meta: dict, clip) -> np.ndarray | None:
+    """The fixed contact schedule an FCS policy was trained with (reference foot height below the
+    metadata's ``fcs_contact_height``, and sole speed below ``fcs_contact_speed`` if set: the env's
+    rule, ``motion.clip.contact_schedule``); None for the other variants (the clip's labels)."""
+    c = meta.get("controller") or {}
+    if not c.get("fcs"):
+        return None
+    from hybridmimic_rl.motion.clip import contact_schedule
+
+    return contact_schedule(clip, float(c.get("fcs_contact_height", 0.007)), c.get("fcs_contact_speed"))
+
+
 class ClipSampler:
     """Reference at time t (linear interpolation; quaternions nlerp); holds the last frame."""
 
-    def __init__(self, clip) -> None:
+    def __init__(self, clip, contact: np.ndarray | None = None) -> None:
+        """``contact (T, 2)``: the contact labels to sample (default: the clip's own)."""
         self.fps = float(clip.fps)
         self.jp, self.jv = np.asarray(clip.joint_pos, float), np.asarray(clip.joint_vel, float)
         self.bp, self.bq = np.asarray(clip.body_pos_w, float)[:, 0], np.asarray(clip.body_quat_w, float)[:, 0]
@@ -29,7 +42,7 @@ class ClipSampler:
             np.asarray(clip.body_lin_vel_w, float)[:, 0],
             np.asarray(clip.body_ang_vel_w, float)[:, 0],
         )
-        self.contact = np.asarray(clip.contact, float)
+        self.contact = np.asarray(clip.contact if contact is None else contact, float)
         self.T = self.jp.shape[0]
         self.duration = (self.T - 1) / self.fps
 
