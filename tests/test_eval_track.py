@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-from hybridmimic_rl.eval.track import REQUIRED_FIELDS, card_beside, evaluate, main, sha256_file
+from hybridmimic_rl.eval.track import REQUIRED_FIELDS, card_beside, evaluate, main
+from hybridmimic_rl.rl.checkpoint import sha256_file
 from hybridmimic_rl.rl.train_cli import build_setup, run_training
 from robots.t1 import constants as C
 
