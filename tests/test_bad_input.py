@@ -26,8 +26,9 @@ from support import tiny_args, train_tiny
 from robots.t1.constants import DEFAULT_QPOS
 
 ROOT = Path(__file__).resolve().parents[1]
-CMU = Path("/work/shared/mocap/cmu")
-RUN = CMU / "09_01.bvh"  # the smallest CMU clip (149 frames)
+# a CMU running clip kept in the repository (83 frames; data/mocap/cmu/README.md), so the table
+# needs nothing outside the checkout
+RUN = ROOT / "data" / "mocap" / "cmu" / "38_03_excerpt.bvh"
 RETARGET, IMPORTER = ["-m", "hybridmimic_rl.motion.retarget"], ["-m", "hybridmimic_rl.motion.importers"]
 TRAIN, PLAY, EXPORT = [str(ROOT / "train.py")], [str(ROOT / "play.py")], [str(ROOT / "export.py")]
 
