@@ -131,7 +131,7 @@ class MimicEnv(VecEnv):
         self.history = O.History(N, oc.history, obs_dim(oc.policy), dev)  # actor: noisy baseline frames
         # critic (Table I): noise-free baseline + privileged frames, stacked like the actor's
         self.critic_history = O.History(N, oc.history, obs_dim(oc.policy) + obs_dim(oc.critic), dev)
-        self.noise_half_width = O.noise_half_width(cfg.observations.policy, dev)
+        self.noise_half_width = O.noise_half_width(oc.policy, dev)
         self.env_origin = torch.zeros(N, 3, **f32)
 
         if cfg.events.enabled:  # startup events (Table III): CoM offset, foot friction
@@ -360,22 +360,26 @@ class MimicEnv(VecEnv):
                               qvel.clone() if qvel is self.sim.qvel else qvel)  # fmt: skip
         if any_done:
             self._update_reference()
-            oc = self.cfg.observations
-            clean = O.frame(self, oc.policy)
+            clean, critic = self._clean_frames()
             self.history.fill_masked(done, clean)
-            self.critic_history.fill_masked(done, torch.cat([clean, O.frame(self, oc.critic)], dim=-1))
+            self.critic_history.fill_masked(done, critic)
 
     def _compute_obs(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(policy, critic) observations, views of the two history buffers: the actor's baseline
         frames with Table III's noise, the critic's noise-free baseline + privileged frames."""
-        oc = self.cfg.observations
-        clean = O.frame(self, oc.policy)
+        clean, critic = self._clean_frames()
         noisy = clean
-        if oc.noise and self.cfg.events.enabled:
+        if self.cfg.observations.noise and self.cfg.events.enabled:
             noisy = O.add_uniform_noise(clean, self.noise_half_width, self.gen)
         self.history.push(noisy)
-        self.critic_history.push(torch.cat([clean, O.frame(self, oc.critic)], dim=-1))
+        self.critic_history.push(critic)
         return self.history.flat(), self.critic_history.flat()
+
+    def _clean_frames(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The current noise-free actor frame and the critic frame (that frame + privileged terms)."""
+        oc = self.cfg.observations
+        clean = O.frame(self, oc.policy)
+        return clean, torch.cat([clean, O.frame(self, oc.critic)], dim=-1)
 
     # ------------------------------------------------------------------ viewer / exporter
     F_star = _controller_view("out", "F_star")
