@@ -18,7 +18,7 @@ import numpy as np
 from hybridmimic_rl.motion.clip import clip_from_trajectory, save_clip
 from hybridmimic_rl.motion.library import BUILTIN_DURATIONS, MOTION_DIR
 from hybridmimic_rl.motion.quality import run_gates
-from hybridmimic_rl.motion.synth import BUILDERS, JOINT_SPACE, synthesize
+from hybridmimic_rl.motion.synth.build import BUILDERS, JOINT_SPACE, synthesize
 from robots.t1.constants import JOINT_NAMES
 
 ARRAY_FIELDS = ("joint_pos", "joint_vel", "body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w")

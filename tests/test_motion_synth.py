@@ -8,7 +8,7 @@ import pytest
 
 from hybridmimic_rl.motion.ik import FrameSpec, IKConfig, WholeBodyIK
 from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, motion_path
-from hybridmimic_rl.motion.synth import BUILDERS, JOINT_SPACE, synthesize
+from hybridmimic_rl.motion.synth.build import BUILDERS, JOINT_SPACE, synthesize
 from hybridmimic_rl.motion.synth.com import (
     GRAVITY,
     HeightProfile,
