@@ -178,7 +178,9 @@ def test_user_task_trains_with_train_py_ext_and_plays_with_import(user_module, t
     (ckpt,) = (tmp_path / "logs" / "T1-MyClip-Hybrid").glob("*/model_1.pt")
     infos = load_checkpoint(ckpt)["infos"]
     assert infos["task_id"] == "T1-MyClip-Hybrid" and infos["env_cfg"]["rewards"]["grf"]["weight"] == 0.25
-    with pytest.raises(CheckpointError, match="unknown task 'T1-MyClip-Hybrid-Play'.*--import"):
+    assert infos["ext_modules"] == ["my_clip_tasks"]  # recorded: the error below names the module
+    unknown = "unknown task 'T1-MyClip-Hybrid-Play'.*pass --import my_clip_tasks$"
+    with pytest.raises(CheckpointError, match=unknown):
         policy_env_cfg(load_checkpoint(ckpt))  # not imported in this process yet
     out = tmp_path / "play.rrd"
     argv = ["--import", str(user_module), "--checkpoint", str(ckpt), "--steps", "3", "--out", str(out)]

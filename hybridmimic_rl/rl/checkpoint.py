@@ -6,7 +6,7 @@ weights_only=True)``)::
     actor_state_dict, critic_state_dict, optimizer_state_dict   # rsl-rl PPO.save()
     iter            # number of completed iterations (= index of the next one)
     infos = {format, task_id, variant, env_cfg (JSON dict), agent_cfg (JSON dict),
-             tot_timesteps, tot_time}
+             tot_timesteps, tot_time, env_layout, ext_modules (train.py ext=, [] if none)}
 
 Configs are stored as JSON-able dicts (never pickled objects). :func:`load_checkpoint` refuses, with
 one line naming the file: a missing, empty, truncated or non-torch file; one holding other pickled

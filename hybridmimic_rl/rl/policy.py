@@ -58,7 +58,12 @@ def policy_env_cfg(
     try:  # through the gymnasium registry (a user's task: its module imported first, play.py --import)
         env_cfg, _ = tasks.get_cfgs(task)
     except tasks.UnknownTaskError as e:
-        raise CheckpointError(f"checkpoint task {infos['task_id']!r}: {e}") from None
+        ext = list(infos.get("ext_modules") or [])
+        hint = (
+            f"; the run registered it with ext={','.join(ext)}: pass --import {' --import '.join(ext)}"
+            if ext else ""
+        )
+        raise CheckpointError(f"checkpoint task {infos['task_id']!r}: {e}{hint}") from None
     check_compatible(ckpt, task, env_cfg.variant, path)
     plain = infos["env_cfg"]
     restore_fields(env_cfg, plain, RESTORED_FIELDS)

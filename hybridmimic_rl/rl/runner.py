@@ -123,8 +123,10 @@ class HybridRunner(OnPolicyRunner):
         env_cfg: dict,
         dist_backend: str | None = None,
         print_block: bool = False,
+        ext_modules: list[str] | tuple[str, ...] = (),
     ) -> None:
         self._dist_backend = dist_backend
+        self.ext_modules = list(ext_modules)  # recorded so play/eval can name them when the task is unknown
         self.task_id, self.variant, self.env_cfg_plain = task_id, variant, env_cfg
         self.stop_requested = False
         self.last_saved: Path | None = None
@@ -291,6 +293,7 @@ class HybridRunner(OnPolicyRunner):
             tot_timesteps=int(self.logger.tot_timesteps),
             tot_time=float(self.logger.tot_time),
             env_layout=_json_cfg(layout),
+            ext_modules=self.ext_modules,
         )
         return d
 

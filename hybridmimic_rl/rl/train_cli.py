@@ -99,17 +99,22 @@ class TrainSetup:
     env_cfg: Any
     agent_cfg: Any
     applied: dict[str, Any] = field(default_factory=dict)  # key -> parsed value (what was overridden)
+    ext_modules: list[str] = field(default_factory=list)  # ext= modules (a .py path made absolute)
 
 
 def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
     """Parse ``key=value`` args, load the task's configs and apply every override (clear errors)."""
     import tasks
+    from tasks.ext import split_modules
 
     cuda = torch.cuda.is_available() if cuda is None else cuda
     kv = parse_kv_args(argv)
+    ext_modules: list[str] = []
     for key in _IMPORT_KEYS:  # a user's module that registers its own tasks, imported first
         if key in kv:
-            tasks.import_modules(kv.pop(key))
+            names = split_modules(kv.pop(key))
+            tasks.import_modules(names)
+            ext_modules += [str(Path(n).expanduser().resolve()) if n.endswith(".py") else n for n in names]
     opts = TrainOptions()
     hints = typing.get_type_hints(TrainOptions)
     env_kv: dict[str, str] = {}
@@ -172,7 +177,7 @@ def build_setup(argv: list[str], cuda: bool | None = None) -> TrainSetup:
         raise OverrideError(str(e)) from None
     if hasattr(env_cfg, "validate"):
         env_cfg.validate()
-    return TrainSetup(opts, env_cfg, agent_cfg, applied)
+    return TrainSetup(opts, env_cfg, agent_cfg, applied, ext_modules)
 
 
 def experiment_name(base: str, task_motion: str, motion: str) -> str:
@@ -243,6 +248,7 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
         env_cfg=env_plain,
         dist_backend=opts.dist_backend,
         print_block=opts.print_block,
+        ext_modules=setup.ext_modules,
     )
     if opts.resume:
         runner.load(opts.resume)
