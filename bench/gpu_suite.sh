@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# All GPU measurements in one device call (see docs/PERF.md): physics, controller, env-step
-# breakdown and profile, env throughput + PPO. Each section has its own time limit so that one
+# All GPU measurements in one device call (see docs/PERF.md): compile time (a fresh machine's
+# first env, then again from Warp's kernel cache), physics, controller, env-step breakdown and
+# profile, env throughput + PPO. Each section has its own time limit so that one
 # failure does not eat the call. SECTIONS picks a subset and order (default: all, in this order);
 # T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts, TP_EXTRA
 # extra throughput.py arguments (e.g. --skip-train), CTRL_SIZES / CTRL_EXTRA the controller
@@ -18,6 +19,8 @@ date -u +%Y-%m-%dT%H:%MZ >> "$OUT/gpu.txt"
 run() { local t=$1 name=$2; shift 2; echo "=== $name ($(date -u +%T))"; timeout "$t" "$@" 2>&1 | tee "$OUT/$name.log" | grep -v "^Warp\|^Module\|limit reached\|To disable the print warning\|UserWarning\|originates\|warn_once\|^ *File \|^ *p = _param\|^$" | tail -60; }
 for s in $SECTIONS; do
   case $s in
+    compile) run ${T_COMPILE:-240} compile_cold python3 bench/compile_time.py --device cuda --out "$OUT/compile_cold.json"
+             run ${T_COMPILE:-240} compile_warm python3 bench/compile_time.py --device cuda --out "$OUT/compile_warm.json" ;;
     physics) run ${T_PHYSICS:-150} physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 16384 --steps 20 --warmup 3 --out "$OUT/physics.json" ;;
     check_cuda) run ${T_CHECK:-90} check_cuda python3 bench/check_cuda.py --num-envs 256 --steps ${CHECK_STEPS:-50} ;;
     controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes ${CTRL_SIZES:-4096 8192 16384} --iters 30 --block-dims ${BLOCK_DIMS:-64 256 32} ${CTRL_EXTRA:-} --out "$OUT/controller.json" ;;
