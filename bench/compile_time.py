@@ -26,6 +26,8 @@ import sys
 import time
 from pathlib import Path
 
+import torch
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
@@ -54,20 +56,17 @@ def main() -> None:
 
     def stage(name: str, t0: float) -> float:
         if a.device.startswith("cuda"):
-            import torch
-
             torch.cuda.synchronize()
         t = time.perf_counter()
         stages[name] = round(t - t0, 3)
         print(f"[compile_time] {name}: {stages[name]:.2f} s", flush=True)
         return t
 
-    import torch
     import warp as wp
 
     import tasks
 
-    t = stage("imports_s", t_start)
+    t = stage("imports_s", t_start)  # warp, mujoco_warp, the env and task modules (torch is loaded)
     wp.config.quiet = True
     wp.init()
     cache_dir = str(wp.config.kernel_cache_dir)

@@ -39,6 +39,7 @@ GPU_PATH_MODULES = (
     "bench.step_breakdown",
     "bench.profile_step",
     "bench.throughput",
+    "bench.compile_time",
 )
 
 
