@@ -16,7 +16,6 @@ import onnx
 import pytest
 import torch
 from onnx import TensorProto, helper
-from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.control import centroidal_np, controller_inputs_mjc
 from hybridmimic_rl.control.robot_model import KinematicRobotModel, state_from_qpos_qvel
@@ -63,11 +62,10 @@ def replay_onnx(meta: dict, path) -> str:
 
 
 @pytest.fixture(scope="module")
-def bundle(tmp_path_factory):
+def bundle(tmp_path_factory, tiny_checkpoint, sway_clip_path):
     d = tmp_path_factory.mktemp("shifts")
-    clip_path = make_sway_clip(d / "sway.npz")
-    train_tiny(d, clip_path, iters=1)
-    _, meta_path = export_checkpoint(d / "run" / "model_1.pt", d / "exported")
+    clip_path = sway_clip_path
+    _, meta_path = export_checkpoint(tiny_checkpoint, d / "exported")
     meta = load_metadata(meta_path)
     return replay_onnx(meta, d / "replay.onnx"), meta_path, meta, load_clip(clip_path), d
 

@@ -9,7 +9,6 @@ import json
 
 import numpy as np
 import pytest
-from support import make_sway_clip, train_tiny
 
 from hybridmimic_rl.eval import sim2sim as S
 from hybridmimic_rl.eval.deploy import DeployCfg, run_deploy
@@ -39,11 +38,8 @@ def make_rising_clip(path) -> str:
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    d = tmp_path_factory.mktemp("sim2sim")
-    clip_path = make_sway_clip(d / "sway.npz")
-    train_tiny(d, clip_path, iters=1)
-    return d, d / "run" / "model_1.pt", clip_path
+def trained(tmp_path_factory, tiny_checkpoint, sway_clip_path):
+    return tmp_path_factory.mktemp("sim2sim"), tiny_checkpoint, sway_clip_path
 
 
 def test_cli_writes_five_metrics_per_run_and_summary(trained, capsys):
