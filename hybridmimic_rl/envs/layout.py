@@ -66,4 +66,10 @@ def env_layout(env) -> dict:
         },
         "policy_dt": env.dt,
         "physics_dt": env.cfg.physics_dt,
+        "motion_set": {  # the clips the policy was trained on (one for a single-clip task)
+            "motion": str(env.cfg.command.motion),
+            "clips": list(env.motion.names),
+            "weights": list(env.sampler.weights),
+            "durations_s": list(env.motion.durations_s),
+        },
     }

@@ -37,7 +37,8 @@ from . import observations as O
 from . import rewards as R
 from . import terminations as T
 from .actions import ActionScales, action_dim, check_actions, process_actions
-from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
+from .clip_stats import ClipStats
+from .commands import RefState, motion_command, relative_reference_bodies
 from .config import MimicEnvCfg
 from .layout import env_layout
 from .step_graph import StepGraph
@@ -54,7 +55,8 @@ def _controller_view(part: str, name: str) -> property:
 
 
 class MimicEnv(VecEnv):
-    """See the module docstring. ``clip`` overrides ``cfg.command.motion`` (a MotionClip object)."""
+    """See the module docstring. ``clip`` overrides ``cfg.command.motion``: a MotionClip, or a loaded
+    motion set (``motion.motion_set.ClipSet``); each env tracks one clip of the set (``clip_idx``)."""
 
     def __init__(self, cfg: MimicEnvCfg, clip=None) -> None:
         cfg.validate()
@@ -65,23 +67,16 @@ class MimicEnv(VecEnv):
         self.num_actions = action_dim(cfg.variant)
         self.dt = cfg.policy_dt
         self.max_episode_length = int(math.ceil(cfg.terminations.max_episode_s / self.dt))
-        if clip is None:
-            from hybridmimic_rl.motion.library import load_motion
+        from hybridmimic_rl.motion.motion_set import as_clip_set, load_motion_set
 
-            clip = load_motion(cfg.command.motion)
+        clips = load_motion_set(cfg.command.motion) if clip is None else as_clip_set(clip, cfg.command.motion)
         self.sim = make_backend(cfg.backend, cfg.num_envs, device=cfg.device, **cfg.backend_cfg)
         self.device = self.sim.device
         dev, N = self.device, self.num_envs
-        schedule = None
-        if cfg.uses_fcs:  # the fixed contact schedule: reference foot height (paper Fig. 4 caption)
-            from hybridmimic_rl.motion.clip import contact_schedule
-
-            cc = cfg.controller
-            schedule = contact_schedule(clip, cc.fcs_contact_height, cc.fcs_contact_speed)
-        self.motion = MotionTensors(clip, dev, schedule)
         self.gen = torch.Generator(device=dev)
         self.gen.manual_seed(cfg.seed)
-        self.sampler = AdaptiveSampler(self.motion.duration, cfg.command, dev, self.gen)
+        self.motion, self.sampler = motion_command(clips, cfg, dev, self.gen)  # FCS: each clip's schedule
+        self.clip_names = self.motion.names
 
         ids = lambda names: torch.tensor([C.BODY_NAMES.index(b) for b in names], device=dev)  # noqa: E731
         self.tracked_ids = ids(cfg.rewards.tracked_bodies)
@@ -111,9 +106,12 @@ class MimicEnv(VecEnv):
         self.reward_names = tuple(self.reward_terms_active)
         self.termination_entries = cfg.terminations.early()  # BeyondMimic's early terminations
         self.termination_names = cfg.terminations.names()
+        multi = self.motion.num_clips > 1  # per-clip statistics (rl.clip_log) for sets of 2+ clips
+        self.clip_stats = ClipStats(self.clip_names, self.reward_names, dev, self.dt) if multi else None
 
         self._episode_length = torch.zeros(N, dtype=torch.long, device=dev)
         self.phase_s = torch.zeros(N, **f32)
+        self.clip_idx = torch.zeros(N, dtype=torch.long, device=dev)  # the clip of the set each env tracks
         self.action = torch.zeros(N, self.num_actions, **f32)
         self.prev_action = torch.zeros(N, self.num_actions, **f32)
         self.xddot_sim = torch.zeros(N, 6, **f32)
@@ -141,7 +139,7 @@ class MimicEnv(VecEnv):
                 E.randomize_friction(self.sim, cfg.events, self.gen)
         # the step core as it is captured: no host reads (no shortcuts, health check outside)
         self._graph_mode, self._graph = cfg.uses_cuda_graph, None
-        self.ref: RefState = self.motion.sample(self.phase_s)
+        self.ref: RefState = self.motion.sample(self.phase_s, self.clip_idx)
         self._reset_masked(torch.ones(N, dtype=torch.bool, device=dev), pushes=False)
         policy, critic = self._compute_obs()
         self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[N])
@@ -214,9 +212,10 @@ class MimicEnv(VecEnv):
             failed |= self._backend_failed
             self._backend_failed.zero_()
         term = self.termination_terms(failed)
-        time_outs = T.time_out(
-            self.episode_length_buf, self.max_episode_length, self.phase_s, self.motion.duration, self.dt
-        )
+        time_outs = T.time_out(  # at the end of each env's own clip
+            self.episode_length_buf, self.max_episode_length, self.phase_s,
+            self.motion.durations[self.clip_idx], self.dt,
+        )  # fmt: skip
         early = failed.clone()
         for name in self.termination_entries:
             early |= term[name]
@@ -231,8 +230,8 @@ class MimicEnv(VecEnv):
         term["time_out"] = time_outs
         term["physics_failure"] = failed
         self._physics_failures += failed.sum()
-        stats = self._episode_stats(dones, term)  # device vector, read on the host in _outputs
-        self.sampler.update(self.phase_s, early)
+        self.sampler.update(self.phase_s, early, self.clip_idx)
+        stats = self._episode_stats(dones, term, values)  # device vector, read on the host in _outputs
         self._reset_masked(dones, pushes=True)
         self._log_names = [f"Reward/{k}" for k in terms] + [
             "Metrics/physics_failures_total", "Metrics/sampling_entropy"
@@ -269,7 +268,7 @@ class MimicEnv(VecEnv):
 
     # ------------------------------------------------------------------ pieces
     def _update_reference(self) -> None:
-        self.ref = self.motion.sample(self.phase_s)
+        self.ref = self.motion.sample(self.phase_s, self.clip_idx)
         self.ref_contact.copy_(self.ref.contact)  # read by the next step's FCS contact states
         self.ref_body_pos_rel, self.ref_body_quat_rel = relative_reference_bodies(
             self.ref.body_pos_w, self.ref.body_quat_w, self.sim.body_pos_w[:, 0], self.sim.body_quat_w[:, 0]
@@ -280,22 +279,28 @@ class MimicEnv(VecEnv):
         """Physics failures since construction (reads a device counter: a host sync)."""
         return int(self._physics_failures)
 
-    def _episode_stats(self, dones: torch.Tensor, term: dict[str, torch.Tensor]) -> torch.Tensor:
-        """[#done, sum over done envs of each episode reward sum, #done per termination]: one
-        fixed-shape device vector (the episode logs of ``step``) built without a host sync."""
+    def _episode_stats(self, dones: torch.Tensor, term: dict[str, torch.Tensor], values=None) -> torch.Tensor:
+        """[#done, sum over done envs of each episode reward sum, #done per termination] (+ a set's
+        per-clip statistics, ``ClipStats.step_vector``): one fixed-shape device vector (the episode
+        logs of ``step``) built without a host sync; ``values (K, N)`` the step's reward terms."""
         d = dones.float()
         ended = torch.stack([term[k] for k in self.termination_names]) & dones  # (K, N)
-        return torch.cat([d.sum().view(1), self.episode_sums @ d, ended.float().sum(1)])
+        parts = [d.sum().view(1), self.episode_sums @ d, ended.float().sum(1)]
+        if self.clip_stats is not None:
+            parts.append(self.clip_stats.step_vector(self, dones, term["time_out"], values))
+        return torch.cat(parts)
 
     def _episode_log(self, stats: torch.Tensor) -> dict[str, float]:
         """Host copy of ``_episode_stats``: ``Episode_Reward/*`` (mean episode sum of the envs done
         this step / max episode length in s) and ``Episode_Termination/*`` (counts), only on steps
         where some env finished (as Isaac Lab logs them)."""
         v = stats.tolist()
+        nr = len(self.reward_names)
+        if self.clip_stats is not None:  # host sums of the per-clip part (rl.clip_log reads them)
+            self.clip_stats.accumulate(v[1 + nr + len(self.termination_names) :])
         n = v[0]
         if n == 0:
             return {}
-        nr = len(self.reward_names)
         out = {f"Episode_Reward/{k}": v[1 + i] / n / self.cfg.terminations.max_episode_s
                for i, k in enumerate(self.reward_names)}  # fmt: skip
         out.update({f"Episode_Termination/{k}": v[1 + nr + i] for i, k in enumerate(self.termination_names)})
@@ -329,13 +334,10 @@ class MimicEnv(VecEnv):
         any_done = not host or bool(done.any())
         qpos, qvel = self.sim.qpos, self.sim.qvel
         if any_done:
-            fixed = self.cfg.command.fixed_start_phase
-            if fixed is not None:
-                t0 = torch.full((N,), float(fixed), device=dev).clamp(0.0, self.motion.duration)
-            else:
-                t0 = self.sampler.sample(N)
+            c0, t0 = self.sampler.draw(N)  # (clip, phase) per env; command.fixed_start_phase: that phase
             torch.where(done, t0, self.phase_s, out=self.phase_s)
-            q0, v0 = E.reset_state(self.motion.sample(t0), ev, self.joint_range, self.gen)
+            torch.where(done, c0, self.clip_idx, out=self.clip_idx)
+            q0, v0 = E.reset_state(self.motion.sample(t0, c0), ev, self.joint_range, self.gen)
             m1 = done[:, None]
             qpos, qvel = torch.where(m1, q0, qpos), torch.where(m1, v0, qvel)
             self.episode_length_buf.masked_fill_(done, 0)
