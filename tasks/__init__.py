@@ -6,7 +6,10 @@ termination, start at phase 0, 16 envs): the built-in clips (the paper's Walk, S
 Backstep, Kick, WalkToKneel, RunCircle, Jump, and ArmWave, the standing clip of the CPU training
 profile), the retargeted mocap clips (``walk_cmu`` -> ``T1-WalkCMU-*``) and the clips of the
 folders in ``$HYBRIDMIMIC_CLIPS`` (``os.pathsep``-separated; ``my_clip.npz`` -> ``T1-MyClip-*``).
-Naming rules: :mod:`tasks.clips`.
+Naming rules: :mod:`tasks.clips`. Motion sets (one policy on many clips,
+:mod:`hybridmimic_rl.motion.motion_set`) are tasks too: the built-in sets of ``data/motion_sets``
+(``T1-Paper7-*``: the paper's seven motions; ``T1-Locomotion-*``) and a set file of one's own
+(:func:`register_motion_set`); any clip task also trains on a set with ``motion=<set>``.
 
 Each id is a gymnasium spec (Isaac Lab's layout): ``entry_point`` :class:`tasks.gym_env.MimicGymEnv`,
 ``kwargs = {"env_cfg_entry_point": ..., "rsl_rl_cfg_entry_point": ...}``, no env checker, no
@@ -19,8 +22,8 @@ wrappers. ``gymnasium.make("T1-Walk-Hybrid", cfg=env_cfg, num_envs=2)`` returns 
 * :func:`make` - ``gymnasium.make`` with overrides: ``motion=`` (clip name or file), top-level
   fields (``num_envs=1``, ``backend="mjc"``) or dotted paths (``**{"rewards.grf.weight": 0.2}``).
 * :func:`register_task` (an env config of your own), :func:`register_clip`,
-  :func:`register_clip_folder` (clips of your own); :func:`import_modules` imports a user's
-  module (``train.py ext=``, ``play.py --import``).
+  :func:`register_clip_folder` (clips of your own), :func:`register_motion_set` (a set file);
+  :func:`import_modules` imports a user's module (``train.py ext=``, ``play.py --import``).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from .registry import (
     CLIPS,
     ENV_CFG_KEY,
     MOTIONS,
+    SETS,
     VARIANTS,
     UnknownTaskError,
     apply_overrides,
@@ -45,6 +49,7 @@ from .registry import (
     register_clip,
     register_clip_folder,
     register_library,
+    register_motion_set,
     register_task,
     task_spec,
 )
@@ -58,6 +63,7 @@ __all__ = [
     "ENV_CFG_KEY",
     "MOTIONS",
     "PLAY_NUM_ENVS",
+    "SETS",
     "TRAIN_NUM_ENVS",
     "VARIANTS",
     "MimicGymEnv",
@@ -75,6 +81,7 @@ __all__ = [
     "register_clip",
     "register_clip_folder",
     "register_library",
+    "register_motion_set",
     "register_task",
     "task_spec",
 ]

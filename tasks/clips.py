@@ -1,6 +1,9 @@
 """The clip library as task names: which clips exist and what each one's tasks are called.
 
-Three sources, each clip giving the four variants' tasks ``T1-<Name>-<Variant>`` (+ ``-Play``):
+Three sources of clips, each clip giving the four variants' tasks ``T1-<Name>-<Variant>`` (+
+``-Play``), and motion sets (:mod:`hybridmimic_rl.motion.motion_set`), whose tasks train one
+policy on all their clips, named the same way (``data/motion_sets/paper7.yaml`` -> ``T1-Paper7-*``;
+``tasks.register_motion_set`` for a set file of your own, named after its ``name`` or stem):
 
 =================================  ==========================  ================================
 source                             name rule                   example
@@ -24,10 +27,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, MOCAP_DIR, MOTION_DIR, mocap_motions
+from hybridmimic_rl.motion.motion_set import CLIP_SUFFIXES, SET_SUFFIXES, MotionSetError, builtin_sets
+from hybridmimic_rl.motion.motion_set import read_set_file as _read_set_file
 
 CLIPS_ENV_VAR = "HYBRIDMIMIC_CLIPS"
-# the files ``load_motion`` reads directly (BVH needs retargeting first)
-CLIP_SUFFIXES: tuple[str, ...] = (".npz", ".csv", ".pkl", ".pickle")
+# CLIP_SUFFIXES: the files ``load_motion`` reads directly (BVH needs retargeting first)
 RETARGET_CMD = "python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT"
 _STEM = re.compile(r"[A-Za-z0-9]+(?:[_\-. ]+[A-Za-z0-9]+)*")
 
@@ -119,3 +123,25 @@ def file_source(path: str | Path, name: str | None = None) -> ClipSource:
 def env_var_folders() -> list[str]:
     """The folders named by ``$HYBRIDMIMIC_CLIPS`` (``os.pathsep``-separated; empty parts skipped)."""
     return [part for part in os.environ.get(CLIPS_ENV_VAR, "").split(os.pathsep) if part.strip()]
+
+
+def set_sources() -> list[ClipSource]:
+    """The built-in motion sets (``data/motion_sets/*.yaml``): ``motion`` is the set's name."""
+    return [ClipSource(camel_case(n), n, f"built-in set {_rel(p)}") for n, p in builtin_sets().items()]
+
+
+def set_file_source(path: str | Path, name: str | None = None) -> ClipSource:
+    """A motion-set file of one's own (YAML / JSON) as a task source, named ``name``, else the
+    file's ``name`` key, else its stem; the file is read (and its entries checked) now."""
+    p = Path(path).expanduser()
+    if p.suffix.lower() not in SET_SUFFIXES:
+        raise TaskRegistrationError(
+            f"motion set file {str(path)!r}: extension {p.suffix!r} is not a set file "
+            f"({', '.join(SET_SUFFIXES)})"
+        )
+    try:
+        mset = _read_set_file(p)
+    except MotionSetError as e:
+        raise TaskRegistrationError(str(e)) from None
+    p = p.resolve()
+    return ClipSource(camel_case(name if name is not None else mset.name), str(p), f"set file {p}")

@@ -27,6 +27,8 @@ from .clips import (
     file_source,
     folder_sources,
     library_sources,
+    set_file_source,
+    set_sources,
 )
 from .gym_env import ENTRY_POINT
 
@@ -36,6 +38,7 @@ PLAY = "-Play"
 VARIANTS: dict[str, str] = {v.task_suffix: v.name for v in ALL_VARIANTS.values()}  # task suffix -> name
 CLIPS: dict[str, ClipSource] = {}  # clip name (the id's middle part) -> its source, as registered
 MOTIONS: dict[str, str] = {}  # clip name -> env.command.motion ("walk", "walk_cmu", a file path)
+SETS: dict[str, ClipSource] = {}  # motion-set name -> its source (also in CLIPS / MOTIONS: "paper7", a file)
 _IMPORT_HINT = (
     "a task of your own package needs its module imported first: train.py ext=MODULE, play.py --import MODULE"
 )
@@ -192,10 +195,22 @@ def register_clip_folder(path: str | Path) -> list[str]:
     return _add_clips(folder_sources(path))
 
 
+def register_motion_set(path: str | Path, name: str | None = None) -> list[str]:
+    """The four variants (+ ``-Play``) of a motion-set file (YAML / JSON,
+    ``hybridmimic_rl.motion.motion_set``), named ``name``, its ``name`` key or its stem."""
+    src = set_file_source(path, name)
+    ids = _add_clips([src])
+    SETS[src.name] = CLIPS[src.name]
+    return ids
+
+
 def register_library() -> list[str]:
-    """The built-in and mocap clips' tasks, then those of ``$HYBRIDMIMIC_CLIPS``'s folders
-    (``import tasks`` runs this)."""
+    """The built-in and mocap clips' tasks, the built-in motion sets' (``data/motion_sets``), then
+    those of ``$HYBRIDMIMIC_CLIPS``'s folders (``import tasks`` runs this)."""
     ids = _add_clips(library_sources())
+    sets = set_sources()
+    ids += _add_clips(sets)
+    SETS.update({s.name: s for s in sets})
     for folder in env_var_folders():
         try:
             ids += _add_clips(folder_sources(folder))

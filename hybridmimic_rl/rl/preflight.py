@@ -48,11 +48,13 @@ def check_device(device: str, key: str = "device") -> None:
 
 
 def check_clip(motion: str, key: str = "env.command.motion") -> None:
-    """The clip (built-in name, mocap name or file) loads: exists, is complete, finite, fps > 0."""
-    from hybridmimic_rl.motion.library import load_motion
+    """The clip (built-in name, mocap name or file) or every clip of a motion set
+    (``motion.motion_set``: the error names the set and the clip) loads: exists, is complete,
+    finite, fps > 0."""
+    from hybridmimic_rl.motion.motion_set import load_motion_set
 
     try:
-        load_motion(motion)
+        load_motion_set(motion)
     except (OSError, ValueError, pickle.UnpicklingError) as e:  # missing / truncated / NaN / bad format
         text = str(e)
         raise InputError(f"{key}: {text}" if str(motion) in text else f"{key}={motion}: {text}") from None
