@@ -9,7 +9,8 @@ The training loop is rsl-rl 5.5.1's own ``OnPolicyRunner.learn``; this runner on
   the iteration, prints one progress line (step reward, ``tracking`` = the per-step sum of the
   six tracking terms, ``falls/1k`` = early terminations per 1000 env steps, ``physics failures``
   = worlds the env reset as non-finite / exploded, shown when not zero; also ``Train/*`` in
-  TensorBoard), saves when due and stops when a stop was requested.
+  TensorBoard), saves when due and stops when a stop was requested; a motion-set task adds its
+  per-clip rows (:mod:`hybridmimic_rl.rl.clip_log`).
 * ``tf32`` (runner config, default on): the actor / critic matmuls of the rollout and the PPO
   update use TF32 tensor cores on cuda (:func:`tf32_matmul` around ``learn``); ``MimicEnv.step``
   pins its own matmuls to IEEE fp32.
@@ -51,6 +52,7 @@ from hybridmimic_rl.rl.checkpoint import (
     make_infos,
     shape_mismatches,
 )
+from hybridmimic_rl.rl.clip_log import log_clips
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
 
 PHYSICS_FAILURES_KEY = "Episode_Termination/physics_failure"  # MimicEnv: worlds reset as failures this step
@@ -228,6 +230,7 @@ class HybridRunner(OnPolicyRunner):
         self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
                   float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k,
                   int(round(float(e.physics_failures))))  # fmt: skip
+        log_clips(self, it, start_it, total_it)  # a motion set's per-clip rows (rl.clip_log)
         e.reset_sums()
         if self.stop_agreed():
             raise StopTraining
