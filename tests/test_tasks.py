@@ -27,6 +27,7 @@ PAPER = {
     "ArmWave": "arm_wave",
 }
 MOCAP_PRESENT = ("BackstepCMU", "JumpCMU", "KickCMU", "RunCircleCMU", "SidestepCMU", "WalkCMU")
+SETS = {"Locomotion": "locomotion", "Paper7": "paper7"}  # the built-in motion sets (data/motion_sets)
 VARIANTS = ("BeyondMimic", "Hybrid", "Hybrid-FCS", "Hybrid-FCS-RTC")
 
 
@@ -52,16 +53,16 @@ def clip_file(tmp_path_factory):
 
 
 def test_ids_one_per_clip_and_variant():
-    expected = dict(PAPER) | {mocap_name(m): m for m in mocap_motions()}
+    expected = dict(PAPER) | {mocap_name(m): m for m in mocap_motions()} | SETS
     assert set(MOCAP_PRESENT) <= set(expected)  # at least these mocap clips are committed
     ids = tasks.list_tasks()
     base = [f"T1-{m}-{v}" for m in expected for v in VARIANTS]
-    assert len(ids) == len(set(ids)) == 8 * len(expected)  # clips x 4 variants x {train, play}
+    assert len(ids) == len(set(ids)) == 8 * len(expected)  # clips and sets x 4 variants x {train, play}
     assert set(ids) == set(base) | {b + "-Play" for b in base}
     for name, motion in expected.items():  # the clip each task tracks
         for task_id in (f"T1-{name}-Hybrid", f"T1-{name}-BeyondMimic-Play"):
             assert tasks.get_cfgs(task_id)[0].command.motion == motion, task_id
-    assert tasks.MOTIONS == expected
+    assert tasks.MOTIONS == expected and set(tasks.SETS) == set(SETS)
     out = subprocess.run([sys.executable, "-m", "tasks"], capture_output=True, text=True, check=True).stdout
     assert out.split() == ids
 
