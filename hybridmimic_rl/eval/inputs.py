@@ -36,6 +36,11 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
     except CheckpointError as e:
         raise Sim2SimError(str(e)) from e
     trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
+    from hybridmimic_rl.eval.per_clip import set_member
+
+    member = set_member(ckpt, ckpt_path, motion, allow_other_motion)  # trained on a motion set
+    if member is not None:
+        return ckpt, member[0], member[1], True
     if motion is None and trained is None:
         raise Sim2SimError(f"checkpoint {ckpt_path} names no motion (env_cfg.command.motion); pass --motion")
     try:

@@ -12,7 +12,8 @@
 * Metrics (a)-(e) (:func:`hybridmimic_rl.eval.metrics.tracking_metrics`) per run, mean ± std over
   the runs (:func:`~hybridmimic_rl.eval.metrics.summarize`); ``--table``: one Table V cell per
   checkpoint (:mod:`hybridmimic_rl.eval.table`) and the paper's Figs. 3-5
-  (:mod:`hybridmimic_rl.eval.figures`).
+  (:mod:`hybridmimic_rl.eval.figures`). A checkpoint trained on a motion set is evaluated once per
+  clip, one table row each (:mod:`hybridmimic_rl.eval.per_clip`; ``--motion CLIP``: one clip).
 
 Falls: a rollout "fell" at the first policy step whose trunk violates BeyondMimic's anchor
 terminations against the reference (``|z - z_ref| > 0.25`` m or ``|g_z - g_z,ref| > 0.8``; the
@@ -335,6 +336,10 @@ def main(argv: list[str] | None = None) -> int:
             print(out["markdown"])
             print(f"[sim2sim] wrote {', '.join(str(p) for p in out['files'])}")
             return 0
+        from hybridmimic_rl.eval import per_clip
+
+        if a.motion is None and per_clip.is_set_checkpoint(a.checkpoint):  # one report row per clip
+            return per_clip.sim2sim_main(a.checkpoint, cfg, a.out, a.markdown)
         report = evaluate(a.checkpoint, cfg)
     except Sim2SimError as e:
         print(f"sim2sim: error: {e}", file=sys.stderr)

@@ -22,6 +22,9 @@ Start phases are set by standing in for the env's start sampler (:class:`SpreadS
 forcing one reset of all envs (a step with the episode counters at their limit); the env then
 steps eagerly (no captured CUDA graph, which would keep the original sampler).
 
+A checkpoint trained on a motion set runs ``--episodes`` episodes per clip of the set, all in one
+env (each env tracks one clip), and adds a ``per_clip`` table (:mod:`hybridmimic_rl.eval.per_clip`).
+
 Reported per set: success rate (episodes that reach the clip's end with no early termination),
 mean body position error over the tracked bodies (m; the body-position reward's error: robot
 bodies against the reference re-anchored to the robot's anchor), anchor position error (m, world)
@@ -70,21 +73,32 @@ class TrackError(ValueError):
 
 class SpreadStarts:
     """Stands in for MimicEnv's :class:`~hybridmimic_rl.envs.commands.AdaptiveSampler`: every reset
-    draws ``phases`` (one start phase per env, s); no adaptation."""
+    draws ``phases`` (one start phase per env, s) on ``clips`` (one clip of the set per env; None:
+    clip 0); no adaptation."""
 
-    def __init__(self, phases: torch.Tensor) -> None:
-        self.phases = phases
+    def __init__(self, phases: torch.Tensor, clips: torch.Tensor | None = None) -> None:
+        self.phases, self.clips = phases, clips
 
-    def sample(self, k: int) -> torch.Tensor:
+    def draw(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
         if k != self.phases.shape[0]:
             raise ValueError(f"SpreadStarts holds {self.phases.shape[0]} phases, {k} requested")
-        return self.phases.clone()
+        clips = torch.zeros_like(self.phases, dtype=torch.long) if self.clips is None else self.clips
+        return clips.clone(), self.phases.clone()
 
     def update(self, *_args: Any) -> None:
         """Failure statistics are not collected: the start phases are fixed."""
 
     def entropy(self) -> torch.Tensor:
         return torch.ones((), device=self.phases.device)
+
+    def clip_probabilities(self) -> torch.Tensor:
+        """Share of the envs on each clip (the per-clip statistics of a set read it)."""
+        n = int(self.clips.max()) + 1 if self.clips is not None else 1
+        clips = self.clips if self.clips is not None else torch.zeros_like(self.phases, dtype=torch.long)
+        return torch.bincount(clips, minlength=n).float() / clips.numel()
+
+    def clip_failures(self) -> torch.Tensor:
+        return torch.zeros_like(self.clip_probabilities())
 
 
 def spread_phases(duration: float, n: int) -> list[float]:
@@ -136,10 +150,12 @@ def step_errors(env) -> torch.Tensor:
     return torch.stack([body, anchor, ori])
 
 
-def rollout(env, act, phases: list[float], label: str, log=print) -> dict:
-    """Each env's first episode from its start phase (see the module docstring); the set's summary."""
+def rollout(env, act, phases: list[float], label: str, log=print, clips: list[int] | None = None) -> dict:
+    """Each env's first episode from its start phase (on its clip of a motion set, ``clips``; see
+    the module docstring); the set's summary."""
     N, dev, dt = env.num_envs, env.device, env.dt
     env.sampler.phases = torch.tensor(phases, dtype=torch.float32, device=dev)
+    env.sampler.clips = None if clips is None else torch.tensor(clips, dtype=torch.long, device=dev)
     env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long, device=dev)
     obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions, device=dev))  # forces a reset of all
     if not bool(dones.all()) or not torch.allclose(env.phase_s, env.sampler.phases):
@@ -149,7 +165,7 @@ def rollout(env, act, phases: list[float], label: str, log=print) -> dict:
     length = torch.zeros(N, dtype=torch.long, device=dev)
     sums = torch.zeros(3, N, dtype=torch.float64, device=dev)
     samples = torch.zeros(N, dtype=torch.long, device=dev)
-    k_max = int(math.ceil((env.motion.duration - min(phases)) / dt)) + 2
+    k_max = int(math.ceil((max(env.motion.durations_s) - min(phases)) / dt)) + 2
     every = max(1, k_max // 10)
     for k in range(k_max):
         with torch.inference_mode():
@@ -187,6 +203,8 @@ def rollout(env, act, phases: list[float], label: str, log=print) -> dict:
             "start_phase_s": phases,
             "length_s": (length.double() * dt).tolist(),
             "fell": fell.tolist(),
+            "error_sums": sums.T.tolist(),  # per episode: the three errors summed over its steps
+            "error_samples": samples.tolist(),
         },
     }
 
@@ -222,7 +240,8 @@ def evaluate(
 ) -> dict:
     """Both sets of rollouts of a checkpoint; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
     from hybridmimic_rl.envs.mimic_env import MimicEnv
-    from hybridmimic_rl.motion.library import load_motion
+    from hybridmimic_rl.eval import per_clip
+    from hybridmimic_rl.motion.motion_set import load_motion_set
     from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
     from hybridmimic_rl.rl.policy import load_policy
 
@@ -238,22 +257,24 @@ def evaluate(
     infos = ckpt["infos"]
     cfg = eval_env_cfg(ckpt, episodes, device, backend, list(env_overrides or []))
     try:
-        clip = load_motion(cfg.command.motion)
+        clips = load_motion_set(cfg.command.motion)  # a motion set: every clip, `episodes` each
     except (OSError, ValueError, KeyError) as e:
         raise TrackError(f"motion clip {cfg.command.motion!r} of {ckpt_path} cannot be loaded: {e}") from e
-    duration = float(clip.duration)
+    duration = max(float(c.duration) for c in clips.clips)
+    ids, phases = per_clip.spread_starts(clips, episodes, spread_phases)
+    cfg.num_envs = len(ids)
     cfg.terminations.max_episode_s = duration + CLIP_END_MARGIN_S
-    env = MimicEnv(cfg, clip=clip)
+    env = MimicEnv(cfg, clip=clips)
     try:
         act, _ = load_policy(ckpt, device=str(env.device))  # the deterministic (mean) action
 
-        env.sampler = SpreadStarts(torch.zeros(episodes, device=env.device))
+        env.sampler = SpreadStarts(torch.zeros(len(ids), device=env.device))
         log(
             f"[track] {infos['task_id']} iteration {ckpt['iter']}: {episodes} episodes per set, clip "
-            f"{duration:.2f} s, {backend} on {device}"
+            f"{duration:.2f} s, {backend} on {device}" + per_clip.clips_note(clips)
         )
-        spread = rollout(env, act, spread_phases(duration, episodes), "spread starts", log)
-        start = rollout(env, act, [0.0] * episodes, "from phase 0", log)
+        spread = rollout(env, act, phases, "spread starts", log, ids)
+        start = rollout(env, act, [0.0] * len(ids), "from phase 0", log, ids)
         failures = env.physics_failures
     finally:
         env.close()
@@ -288,6 +309,7 @@ def evaluate(
         "physics_failures": failures,
         "spread": spread,
         "from_start": start,
+        **per_clip.track_report(clips, ids, spread, start, env.dt),  # a set: "per_clip" rows
     }
 
 
@@ -327,6 +349,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(a.out) if a.out else Path(a.checkpoint).parent / f"track_{report['task']}.json"
     write_report(out, report)
+    from hybridmimic_rl.eval.per_clip import print_track_table
+
+    print_track_table(report)
     print(
         f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "
         f"(from phase 0) | body {report['body_pos_err_m']} m | anchor {report['anchor_pos_err_m']} m, "
