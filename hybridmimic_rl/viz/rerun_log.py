@@ -11,6 +11,7 @@ Entity layout (``world/`` 3-D, ``plots/`` time series; timeline ``time`` in seco
     plots/grf/{left,right}/{sim,F_star}  vertical GRF simulated vs F*            (Fig. 4)
     plots/contact/{left,right}/{sigmoid_w,sim}  sigmoid(w) and the sim contact state
     plots/knee/{left,right}/{u_ff,u_ref,u}      knee torques                     (Fig. 5)
+    clip                          the name of the clip being tracked (motion sets, sequences)
 
 Quaternions are MuJoCo ``wxyz``; rerun wants ``xyzw`` (converted here).
 """
@@ -225,3 +226,9 @@ def recorded_entity_paths(rrd: str | Path) -> set[str]:
     from rerun.chunk import RrdReader
 
     return {c.entity_path for c in RrdReader(str(rrd)).stream()}
+
+
+def log_clip_name(rec: rr.RecordingStream, name: str) -> None:
+    """The clip being tracked (a motion set's clip, or ``a->b`` while a sequence blends) under
+    ``clip`` (a text document; log it when it changes, the viewer shows the latest)."""
+    rec.log("clip", rr.TextDocument(name))
