@@ -126,6 +126,12 @@ def _tracked(env, segments) -> str:
     return segment_at(segments, float(env.phase_s[0])).name
 
 
+def _clips_note(tracked: list[str]) -> str:
+    """`` | tracked a, a->b, b`` when more than one clip (or a blend) was tracked."""
+    runs = [n for i, n in enumerate(tracked) if i == 0 or n != tracked[i - 1]]
+    return f" | tracked {', '.join(runs)}" if len(set(runs)) > 1 else ""
+
+
 def _np(x: torch.Tensor) -> np.ndarray:
     return x.detach().cpu().double().numpy()
 
@@ -186,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"[play] {res['task']}: {res['steps']} steps in {res['wall_s']:.1f}s | mean reward "
         f"{res['mean_reward']:.4f} | mean base position error {res['mean_base_pos_error']:.3f} m"
+        + _clips_note(res["clips"])
         + (f" | saved {res['out']}" if res["out"] else "")
     )
     if a.serve:
