@@ -83,3 +83,11 @@ class ClipStats:
         if reset:
             self._sums[:] = 0.0
         return rows
+
+
+def clip_stats_for(env) -> ClipStats | None:
+    """The env's :class:`ClipStats` when it tracks a set of two or more clips, else None (set
+    after ``env.motion``, ``env.reward_names`` and ``env.dt``)."""
+    if env.motion.num_clips < 2:
+        return None
+    return ClipStats(env.clip_names, env.reward_names, env.device, env.dt)

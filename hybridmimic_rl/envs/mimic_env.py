@@ -37,7 +37,7 @@ from . import observations as O
 from . import rewards as R
 from . import terminations as T
 from .actions import ActionScales, action_dim, check_actions, process_actions
-from .clip_stats import ClipStats
+from .clip_stats import clip_stats_for
 from .commands import RefState, motion_command, relative_reference_bodies
 from .config import MimicEnvCfg
 from .layout import env_layout
@@ -106,8 +106,7 @@ class MimicEnv(VecEnv):
         self.reward_names = tuple(self.reward_terms_active)
         self.termination_entries = cfg.terminations.early()  # BeyondMimic's early terminations
         self.termination_names = cfg.terminations.names()
-        multi = self.motion.num_clips > 1  # per-clip statistics (rl.clip_log) for sets of 2+ clips
-        self.clip_stats = ClipStats(self.clip_names, self.reward_names, dev, self.dt) if multi else None
+        self.clip_stats = clip_stats_for(self)  # per-clip statistics of a set of 2+ clips (rl.clip_log)
 
         self._episode_length = torch.zeros(N, dtype=torch.long, device=dev)
         self.phase_s = torch.zeros(N, **f32)
@@ -212,10 +211,8 @@ class MimicEnv(VecEnv):
             failed |= self._backend_failed
             self._backend_failed.zero_()
         term = self.termination_terms(failed)
-        time_outs = T.time_out(  # at the end of each env's own clip
-            self.episode_length_buf, self.max_episode_length, self.phase_s,
-            self.motion.durations[self.clip_idx], self.dt,
-        )  # fmt: skip
+        dur = self.motion.durations[self.clip_idx]  # each env's episode ends with its own clip
+        time_outs = T.time_out(self.episode_length_buf, self.max_episode_length, self.phase_s, dur, self.dt)
         early = failed.clone()
         for name in self.termination_entries:
             early |= term[name]
