@@ -16,7 +16,8 @@ sequence of its clips. :func:`concat_clips` builds one :class:`~hybridmimic_rl.m
    are consistent across the seams.
 
 :class:`Segment` records what is tracked when (``name``: a clip's name, or ``"a->b"`` for a blend);
-:func:`segment_at` names the segment of a time.
+:func:`segment_at` names the segment of a time. :func:`load_set_clips` builds the sequence of named
+clips of a motion set (``play.py --clip``, ``eval.deploy_set``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ import numpy as np
 from hybridmimic_rl.math.quat_np import quat_apply, quat_conj, quat_mul, yaw_quat
 
 from .clip import MotionClip, clip_from_trajectory
+from .library import load_motion
+from .motion_set import MotionSetError, resolve_motion_set
 from .resample import continuous_quats, resample_clip, slerp
 
 
@@ -93,3 +96,24 @@ def segment_at(segments: Sequence[Segment], t: float) -> Segment:
         if s.start_s <= t + 1e-9:
             best = s
     return best
+
+
+def split_clips(clips: str | Sequence[str]) -> list[str]:
+    """``"kick,jump"`` or ``["kick", "jump"]`` as a list of names (an error for an empty one)."""
+    names = [c.strip() for c in clips.split(",")] if isinstance(clips, str) else [str(c) for c in clips]
+    if not names or any(not n for n in names):
+        raise MotionSetError(f"clips: expected one or more clip names separated by commas, got {clips!r}")
+    return names
+
+
+def load_set_clips(motion: str, clips: str | Sequence[str], blend_s: float = 0.5):
+    """``(clip, segments)``: the named clips of the set ``motion`` (a ``command.motion`` value),
+    each loaded as in training (its entry's rate), one after the other with ``blend_s`` s of blend;
+    a name the set does not have is a ``MotionSetError`` listing its clips."""
+    mset = resolve_motion_set(motion)
+    names = split_clips(clips)
+    entries = [mset.entry(n) for n in names]
+    loaded = [load_motion(e.motion, fps_out=e.fps) for e in entries]
+    if len(loaded) == 1:
+        return loaded[0], [Segment(names[0], 0.0, loaded[0].duration)]
+    return concat_clips(loaded, names, blend_s)

@@ -108,8 +108,8 @@ def _play_env(make, env_cfg, clips: str | None, blend_s: float):
     """The Play env, and the segments of a ``--clip`` sequence (None: the env's own clips)."""
     if clips is None:
         return make(env_cfg), None
-    from hybridmimic_rl.eval.deploy_set import load_set_clips
     from hybridmimic_rl.motion.motion_set import ClipSet
+    from hybridmimic_rl.motion.sequence import load_set_clips
 
     clip, segments = load_set_clips(str(env_cfg.command.motion), clips, blend_s)
     tc = env_cfg.terminations  # the whole sequence is one episode
