@@ -6,6 +6,9 @@
 # T_<SECTION> overrides a section's time limit (s), TP_SIZES the throughput env counts, TP_EXTRA
 # extra throughput.py arguments (e.g. --skip-train), CTRL_SIZES / CTRL_EXTRA the controller
 # bench's sizes and extra arguments (e.g. --no-compile), BD_STEPS the breakdown's timed steps,
+# SOLVER_SETTINGS / SOLVER_EXTRA the solver-iteration bench's settings and extra arguments
+# (e.g. --checkpoint models/T1-Walk-Hybrid.pt --episodes 512); compile_cold / compile_warm run one
+# half of the compile section,
 # TP_ITERS the timed PPO iterations, CHECK_STEPS the policy steps of check_cuda, PROFILE_EXTRA extra
 # profile_step.py arguments (e.g. --graph).
 #   OUT=/some/dir bash bench/gpu_suite.sh                       (on the device machine, after staging; ~10 min)
@@ -21,6 +24,9 @@ for s in $SECTIONS; do
   case $s in
     compile) run ${T_COMPILE:-240} compile_cold python3 bench/compile_time.py --device cuda --out "$OUT/compile_cold.json"
              run ${T_COMPILE:-240} compile_warm python3 bench/compile_time.py --device cuda --out "$OUT/compile_warm.json" ;;
+    compile_cold) run ${T_COMPILE:-240} compile_cold python3 bench/compile_time.py --device cuda --out "$OUT/compile_cold.json" ;;
+    compile_warm) run ${T_COMPILE:-240} compile_warm python3 bench/compile_time.py --device cuda --out "$OUT/compile_warm.json" ;;
+    solver) run ${T_SOLVER:-150} solver python3 bench/solver_iterations.py --device cuda --num-envs 8192 --settings ${SOLVER_SETTINGS:-10,20 30,60} ${SOLVER_EXTRA:-} --out "$OUT/solver_iterations.json" ;;
     physics) run ${T_PHYSICS:-150} physics python3 bench/physics.py --backend warp --device cuda --nworld 4096 8192 16384 --steps 20 --warmup 3 --out "$OUT/physics.json" ;;
     check_cuda) run ${T_CHECK:-90} check_cuda python3 bench/check_cuda.py --num-envs 256 --steps ${CHECK_STEPS:-50} ;;
     controller) run ${T_CONTROLLER:-90} controller python3 bench/controller.py --device cuda --sizes ${CTRL_SIZES:-4096 8192 16384} --iters 30 --block-dims ${BLOCK_DIMS:-64 256 32} ${CTRL_EXTRA:-} --out "$OUT/controller.json" ;;

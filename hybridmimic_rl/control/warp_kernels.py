@@ -179,7 +179,7 @@ def joint_torque(
             ctrl_copy[e, k] = u
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def fused_kernel(
     J: wp.array3d(dtype=wp.float32),  # (N, 12, nv)
     H: wp.array2d(dtype=wp.float32),  # (N, nv)
@@ -244,7 +244,7 @@ def fused_kernel(
                      u_ff, u_ff_raw, ctrl, ctrl_copy)  # fmt: skip
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def assemble_kernel(
     J: wp.array3d(dtype=wp.float32),  # (N, 12, nv)
     u_ref: wp.array2d(dtype=wp.float32),  # (N, n)
@@ -298,7 +298,7 @@ def load_Qc(e: int, Q_in: wp.array3d(dtype=wp.float32), c_in: wp.array2d(dtype=w
     return Q, c
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def solve_kernel(
     Q_in: wp.array3d(dtype=wp.float32),  # (N, 12, 12)
     c_in: wp.array2d(dtype=wp.float32),  # (N, 12)
@@ -325,7 +325,7 @@ def solve_kernel(
         F_star[e, a] = F[a]
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def column_solve_kernel(
     Q_in: wp.array3d(dtype=wp.float32),  # (N, 12, 12)
     c_in: wp.array2d(dtype=wp.float32),  # (N, 12)
@@ -344,7 +344,7 @@ def column_solve_kernel(
         Zz[e, j, a] = y[a] * s[a]
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def multiplier_kernel(
     Zz: wp.array3d(dtype=wp.float32),  # (N, 7, 12)
     r: wp.array2d(dtype=wp.float32),  # (N, 6)
@@ -375,7 +375,7 @@ def multiplier_kernel(
         F_star[e, a] = F[a]
 
 
-@wp.kernel
+@wp.kernel(module="unique")
 def torque_kernel(
     J: wp.array3d(dtype=wp.float32),  # (N, 12, nv)
     H: wp.array2d(dtype=wp.float32),  # (N, nv)

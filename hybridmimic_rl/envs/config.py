@@ -320,3 +320,7 @@ class MimicEnvCfg:
 
 # BeyondMimic's six tracking terms (the training progress line's "tracking" is their per-step sum).
 TRACKING_TERMS: tuple[str, ...] = RewardsCfg().names("tracking")
+# ``extras["log"]`` key prefix of the per-step solver-cap counts (``MimicEnv``: one key per
+# ``sim.solver_cap_kinds`` entry, e.g. ``Metrics/solver_caps_iterations``): world-substeps of the
+# step whose constraint solver stopped at ``opt.iterations`` / a line search at ``opt.ls_iterations``
+SOLVER_CAPS_KEY = "Metrics/solver_caps"

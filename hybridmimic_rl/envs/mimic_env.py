@@ -17,6 +17,9 @@ once as a CUDA graph and replayed (``step_graph.StepGraph``, ``cfg.cuda_graph``)
 reads the device in two places: the action NaN check (before physics; the contract: no NaN
 reaches the simulator) and one small copy of the episode statistics for the logs
 (``_episode_stats``); ``backend.check()`` runs every ``terminations.check_interval`` steps.
+The solver's iteration / line-search caps (mujoco_warp prints nothing for them, see
+``sim.warp_backend``) are logged per step as ``Metrics/solver_caps_<kind>``: the number of
+world-substeps of the step that stopped at the cap (``sim.solver_caps``, zeroed every step).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from . import rewards as R
 from . import terminations as T
 from .actions import ActionScales, action_dim, check_actions, process_actions
 from .commands import AdaptiveSampler, MotionTensors, RefState, relative_reference_bodies
-from .config import MimicEnvCfg
+from .config import SOLVER_CAPS_KEY, MimicEnvCfg
 from .layout import env_layout
 from .step_graph import StepGraph
 from .terms import obs_dim
@@ -198,6 +201,9 @@ class MimicEnv(VecEnv):
             if self.cfg.events.enabled:
                 E.sample_controller_noise(self.ctrl_noise, self.cfg.events, self.gen)
         self.sim.step(self.cfg.decimation)
+        # world-substeps of this step whose solver stopped at its iteration / line-search cap
+        solver_caps = self.sim.solver_caps.sum(0).float()
+        self.sim.solver_caps.zero_()
 
         self.episode_length_buf += 1
         self.phase_s += self.dt
@@ -236,10 +242,9 @@ class MimicEnv(VecEnv):
         self._reset_masked(dones, pushes=True)
         self._log_names = [f"Reward/{k}" for k in terms] + [
             "Metrics/physics_failures_total", "Metrics/sampling_entropy"
-        ]  # fmt: skip
-        log_vec = torch.cat(
-            [values.mean(1), self._physics_failures.float().view(1), self.sampler.entropy().view(1)]
-        )
+        ] + [f"{SOLVER_CAPS_KEY}_{k}" for k in self.sim.solver_cap_kinds]  # fmt: skip
+        counters = [self._physics_failures.float().view(1), self.sampler.entropy().view(1), solver_caps]
+        log_vec = torch.cat([values.mean(1), *counters])
         policy, critic = self._compute_obs()
         self._out = {"policy": policy, "critic": critic, "reward": reward, "dones": dones,
                      "time_outs": time_outs, "log": log_vec, "stats": stats}  # fmt: skip

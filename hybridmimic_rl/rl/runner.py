@@ -41,7 +41,10 @@ import torch.distributed as dist
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
-from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
+from hybridmimic_rl.envs.config import (
+    SOLVER_CAPS_KEY,
+    TRACKING_TERMS,  # their per-step sum is the progress line's "tracking"
+)
 from hybridmimic_rl.math.precision import tf32_matmul
 from hybridmimic_rl.rl.checkpoint import (
     CheckpointError,
@@ -68,6 +71,15 @@ def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor 
     return track, early.sum()
 
 
+def _caps_text(solver_caps: dict[str, int], substeps: int) -> str:
+    """`` | solver caps iterations 1234 (0.06 %)`` for the kinds that are not zero, else ``""``."""
+    parts = [
+        f"{k} {v}" + (f" ({100.0 * v / substeps:.2f} %)" if substeps else "")
+        for k, v in solver_caps.items() if v
+    ]  # fmt: skip
+    return f" | solver caps {', '.join(parts)}" if parts else ""
+
+
 class StopTraining(Exception):
     """Raised inside rsl-rl's loop to end ``learn`` after a stop request (caught by the runner)."""
 
@@ -87,6 +99,7 @@ class ProgressLogger(Logger):
     def reset_sums(self) -> None:
         self.steps, self.reward_sum, self.tracking_sum, self.falls = 0, 0.0, 0.0, 0.0
         self.physics_failures: torch.Tensor | float = 0.0  # worlds the env reset as physics failures
+        self.solver_caps: dict[str, torch.Tensor | float] = {}  # kind -> world-substeps at the solver cap
 
     def process_env_step(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, *args, **kw) -> None:
         super().process_env_step(rewards, dones, extras, *args, **kw)
@@ -94,7 +107,12 @@ class ProgressLogger(Logger):
         self.steps += 1
         self.reward_sum = self.reward_sum + rewards.mean()
         self.tracking_sum, self.falls = self.tracking_sum + track, self.falls + falls
-        self.physics_failures = self.physics_failures + extras.get("log", {}).get(PHYSICS_FAILURES_KEY, 0.0)
+        log = extras.get("log", {})
+        self.physics_failures = self.physics_failures + log.get(PHYSICS_FAILURES_KEY, 0.0)
+        for key, value in log.items():
+            if key.startswith(SOLVER_CAPS_KEY + "_"):
+                kind = key[len(SOLVER_CAPS_KEY) + 1 :]
+                self.solver_caps[kind] = self.solver_caps.get(kind, 0.0) + value
         r = self.runner
         if r.is_distributed:
             if self.steps % r.cfg["num_steps_per_env"] == 0 and r.stop_agreed():
@@ -225,9 +243,12 @@ class HybridRunner(OnPolicyRunner):
         e = self.logger
         n = max(e.steps, 1)
         falls_per_1k = float(e.falls) / max(e.steps * e.num_envs, 1) * 1000.0
+        decimation = int(getattr(getattr(self.env, "cfg", None), "decimation", 0))  # substeps per step
+        substeps = e.steps * e.num_envs * decimation
+        caps = {k: int(round(float(v))) for k, v in e.solver_caps.items()}
         self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
                   float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k,
-                  int(round(float(e.physics_failures))))  # fmt: skip
+                  int(round(float(e.physics_failures))), caps, substeps)  # fmt: skip
         e.reset_sums()
         if self.stop_agreed():
             raise StopTraining
@@ -236,11 +257,15 @@ class HybridRunner(OnPolicyRunner):
 
     def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float,
              tracking: float = float("nan"), falls_per_1k: float = float("nan"),
-             physics_failures: int = 0) -> None:  # fmt: skip
+             physics_failures: int = 0, solver_caps: dict[str, int] | None = None,
+             substeps: int = 0) -> None:  # fmt: skip
         """``Train/*`` scalars and one printed line; ``tracking``: mean per-step sum of the tracking
         terms; ``falls_per_1k``: early terminations per 1000 env steps of the rollout (unbiased by
         episode length, unlike the mean length of finished episodes); ``physics_failures``: worlds
-        the env reset as non-finite / exploded in this rollout (printed when not zero)."""
+        the env reset as non-finite / exploded in this rollout (printed when not zero);
+        ``solver_caps``: world-substeps of the rollout whose solver stopped at its iteration /
+        line-search cap, per kind, out of ``substeps`` (``Train/solver_caps_<kind>``; printed with
+        their share when not zero)."""
         if not self.is_main:
             return
         lg = self.logger
@@ -249,6 +274,8 @@ class HybridRunner(OnPolicyRunner):
             lg.writer.add_scalar("Train/tracking_per_step", tracking, it)
             lg.writer.add_scalar("Train/falls_per_1k_steps", falls_per_1k, it)
             lg.writer.add_scalar("Train/physics_failures", physics_failures, it)
+            for kind, count in (solver_caps or {}).items():
+                lg.writer.add_scalar(f"Train/solver_caps_{kind}", count, it)
         rew = statistics.mean(lg.rewbuffer) if lg.rewbuffer else float("nan")
         eplen = statistics.mean(lg.lenbuffer) if lg.lenbuffer else float("nan")
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
@@ -264,6 +291,7 @@ class HybridRunner(OnPolicyRunner):
             "tracking_per_step": tracking,
             "falls_per_1k_steps": falls_per_1k,
             "physics_failures": physics_failures,
+            **{f"solver_caps_{k}": v for k, v in (solver_caps or {}).items()},
             "action_std": std,
             "mean_episode_length": eplen,
             "steps_per_s": sps,
@@ -276,7 +304,8 @@ class HybridRunner(OnPolicyRunner):
             f"episode return {rew:8.3f} | ep_len {eplen:6.1f} | "
             f"{sps:7.0f} steps/s | lr {self.alg.learning_rate:.1e} | "
             f"ETA {datetime.timedelta(seconds=int(eta))}"
-            + (f" | physics failures {physics_failures}" if physics_failures else ""),
+            + (f" | physics failures {physics_failures}" if physics_failures else "")
+            + _caps_text(solver_caps or {}, substeps),
             flush=True,
         )
 

@@ -45,6 +45,17 @@ def load_mj_model(model_path: str | Path) -> mujoco.MjModel:
         raise ValueError(f"sim: cannot load MJCF model {path}: {err}") from err
 
 
+def apply_solver_caps(m: mujoco.MjModel, iterations: int | None, ls_iterations: int | None) -> None:
+    """Override the model's constraint-solver caps (``opt.iterations`` / ``opt.ls_iterations``;
+    None keeps the MJCF's values); errors name the option."""
+    for name, value in (("iterations", iterations), ("ls_iterations", ls_iterations)):
+        if value is None:
+            continue
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+            raise ValueError(f"sim: {name} must be a positive int or None, got {value!r}")
+        setattr(m.opt, name, int(value))
+
+
 def check_nworld(nworld: int) -> int:
     if not isinstance(nworld, (int, np.integer)) or isinstance(nworld, bool) or nworld <= 0:
         raise ValueError(f"sim: nworld must be a positive int, got {nworld!r}")

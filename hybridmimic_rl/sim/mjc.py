@@ -22,6 +22,7 @@ import torch
 from hybridmimic_rl.sim.base import (
     SimOverflowError,
     SubstepHook,
+    apply_solver_caps,
     as_array,
     as_env_ids,
     build_index,
@@ -43,7 +44,10 @@ _BAD_STATE_WARNINGS = (
 
 @dataclass
 class MjcCfg:
-    """Options of the MuJoCo-C backend (none needed today; unknown keys are rejected)."""
+    """Options of the MuJoCo-C backend (unknown keys are rejected)."""
+
+    iterations: int | None = None  # constraint-solver iteration cap (None: the MJCF's opt.iterations)
+    ls_iterations: int | None = None  # line-search cap (None: the MJCF's opt.ls_iterations)
 
 
 def _torch_device(device: str | torch.device) -> torch.device:
@@ -73,6 +77,21 @@ def subtree_mass(m: mujoco.MjModel, body_mass: np.ndarray) -> np.ndarray:
     return out
 
 
+def solver_capped(m: mujoco.MjModel, d: mujoco.MjData) -> bool:
+    """Whether the last ``mj_step2``'s constraint solver stopped at ``opt.iterations`` without
+    converging, in any island: mujoco_warp's ``OverflowType.ITERATIONS`` condition (its
+    ``_solve_done``: neither the improvement nor the gradient of the last iteration, both scaled as
+    MuJoCo C records them in ``d.solver``, fell below ``opt.tolerance``)."""
+    tol = m.opt.tolerance
+    for island in range(max(int(d.nisland), 1)):
+        n = int(d.solver_niter[island])
+        if n >= m.opt.iterations:
+            last = d.solver[island * mujoco.mjNSOLVER + n - 1]
+            if not (last.improvement < tol or last.gradient < tol):
+                return True
+    return False
+
+
 class MjcBackend:
     """Batched interface over a Python loop of MuJoCo worlds (see docs/INTERFACES.md)."""
 
@@ -84,6 +103,7 @@ class MjcBackend:
         self.device = _torch_device(device)
         self.model_path = Path(model_path)
         self.mj_model = load_mj_model(self.model_path)
+        apply_solver_caps(self.mj_model, self.cfg.iterations, self.cfg.ls_iterations)
         self.idx = build_index(self.mj_model)
         self.models = [copy.deepcopy(self.mj_model) for _ in range(self.nworld)]
         self.datas = [mujoco.MjData(m) for m in self.models]
@@ -112,6 +132,10 @@ class MjcBackend:
         for k, s in shapes.items():
             setattr(self, k, torch.zeros(s, dtype=torch.float32, device=self.device))
         self.ctrl = torch.zeros((N, ix.nu), dtype=torch.float32, device=self.device)
+        # substeps whose constraint solver stopped at ``opt.iterations`` (MuJoCo C reports no
+        # line-search cap, so this backend has the one column; warp has ("iterations", "linesearch"))
+        self.solver_cap_kinds = ("iterations",)
+        self.solver_caps = torch.zeros((N, 1), dtype=torch.int32, device=self.device)
         m = self.mj_model
         self.default_body_mass = torch.tensor(m.body_mass[1:], dtype=torch.float32, device=self.device)
         self.default_body_com = torch.tensor(m.body_ipos[1:], dtype=torch.float32, device=self.device)
@@ -260,13 +284,17 @@ class MjcBackend:
             if self._hook is not None:
                 self._hook(self)
             u = self.ctrl.detach().to("cpu", torch.float64).numpy()
+            capped = np.zeros(self.nworld, dtype=np.int32)
             for i, (m, d) in enumerate(zip(self.models, self.datas, strict=True)):
                 d.ctrl[:] = u[i]
                 mujoco.mj_step2(m, d)
+                capped[i] = solver_capped(m, d)
                 if k == nsubsteps - 1:
                     self._contact_outputs(i)
                 mujoco.mj_step1(m, d)
             self._refresh_all()
+            if capped.any():
+                self.solver_caps[:, 0] += torch.from_numpy(capped).to(self.device)
         self._push(self._CONTACT)
         self._raise_on_overflow()
 

@@ -10,8 +10,19 @@ eagerly; inside a caller's ``torch.cuda.graph`` capture (``external_capture``, t
 graph) the same kernels are recorded inline into that capture.  Warp runs on its own stream;
 each public call orders it against torch's current stream with stream waits (no host sync).
 Domain randomisation writes the batched model arrays in place, so a captured graph stays valid.
+
+Streams: Warp keeps one registry entry per raw CUDA stream handle; ``wp.Stream(cuda_stream=h)``
+(what ``wp.stream_from_torch`` makes) registers ``h`` and that object's ``__del__`` *unregisters*
+it, for every other wrapper of ``h`` too. A temporary wrapper of a stream that another wrapper
+later captures on therefore breaks ``wp.capture_begin`` ("Warp error: unknown stream", seen on an
+H200 on 2026-12-24). So every torch stream gets exactly one Warp wrapper for the whole process,
+:func:`warp_stream_of` (kept alive in ``_WARP_STREAMS``); nothing else in the project may call
+``wp.stream_from_torch`` (``tests/test_sim_warp_streams.py``).
 Overflow of the contact/constraint buffers is detected on the host in ``check()``
-(mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``).
+(mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``). The solver reaching its iteration or
+line-search cap is not an overflow: mujoco_warp's printed warning for it is switched off
+(``opt.warn_overflow``) and ``solver_caps`` counts it per world instead (``K.solver_cap_kernel``
+after every ``step2``; the env logs the sum per policy step).
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ from hybridmimic_rl.sim import warp_kernels as K
 from hybridmimic_rl.sim.base import (
     SimOverflowError,
     SubstepHook,
+    apply_solver_caps,
     as_array,
     as_env_ids,
     build_index,
@@ -42,6 +54,8 @@ from hybridmimic_rl.sim.mjc import subtree_mass
 from robots.t1.constants import T1_XML
 
 _BATCHED = ("body_mass", "body_subtreemass", "body_ipos", "geom_friction")
+_SOLVER_CAP = int(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
+SOLVER_CAP_KINDS = ("iterations", "linesearch")  # columns of ``WarpBackend.solver_caps``
 
 
 @dataclass
@@ -51,6 +65,27 @@ class WarpCfg:
     nconmax: int = 24  # contacts per world (pooled over worlds: naconmax = nconmax * nworld)
     njmax: int = 128  # constraint rows per world (23 joint-friction rows + 4 per contact + limits)
     graph: bool = True  # capture step(n) as a CUDA graph on cuda devices
+    # mujoco_warp's ``opt.graph_conditional``: the solver loop as a conditional graph node
+    # (``wp.capture_while``: exits when every world converged); False runs opt.iterations always
+    graph_conditional: bool = True
+    iterations: int | None = None  # constraint-solver iteration cap (None: the MJCF's opt.iterations)
+    ls_iterations: int | None = None  # line-search cap (None: the MJCF's opt.ls_iterations)
+
+
+_WARP_STREAMS: dict[tuple[int, int], wp.Stream] = {}  # (device index, torch stream handle) -> wrapper
+
+
+def warp_stream_of(torch_stream: torch.cuda.Stream) -> wp.Stream:
+    """The process's one Warp wrapper of ``torch_stream`` (made on first use, never released).
+
+    Warp's stream registry is keyed by the raw handle and a wrapper's ``__del__`` removes the key
+    for all wrappers of that handle (see the module docstring), so wrappers must never be
+    temporary: every call for the same torch stream returns the same object."""
+    key = (int(torch_stream.device.index or 0), int(torch_stream.cuda_stream))
+    ws = _WARP_STREAMS.get(key)
+    if ws is None:
+        ws = _WARP_STREAMS[key] = wp.stream_from_torch(torch_stream)
+    return ws
 
 
 def _wp_device(device: str):
@@ -77,6 +112,7 @@ class WarpBackend:
         self.device = torch.device("cpu" if self.wp_device.is_cpu else f"cuda:{self.wp_device.ordinal}")
         self.model_path = Path(model_path)
         self.mj_model = load_mj_model(self.model_path)
+        apply_solver_caps(self.mj_model, self.cfg.iterations, self.cfg.ls_iterations)
         self.idx = build_index(self.mj_model)
         mjd = mujoco.MjData(self.mj_model)
         if self.mj_model.nkey:  # home keyframe; no mj_forward: contacts are made by our step1 below
@@ -84,6 +120,9 @@ class WarpBackend:
         N = self.nworld
         with wp.ScopedDevice(self.wp_device):
             self.m = mjw.put_model(self.mj_model, batch_sizes={k: N for k in _BATCHED})
+            # counted in ``solver_caps`` rather than printed (one line per event, ~20 per iteration)
+            self.m.opt.warn_overflow = int(self.m.opt.warn_overflow) & ~_SOLVER_CAP
+            self.m.opt.graph_conditional = bool(self.cfg.graph_conditional)
             self.d = mjw.put_data(
                 self.mj_model, mjd, nworld=N, nconmax=self.cfg.nconmax, njmax=self.cfg.njmax
             )
@@ -92,7 +131,6 @@ class WarpBackend:
         self._graphs: dict[int, object] = {}
         self._stale = False
         self._external = False  # inside a caller's torch CUDA-graph capture (``external_capture``)
-        self._ext_streams: dict[int, object] = {}  # torch stream handle -> its Warp wrapper
         with self._ordered():
             self._step1()
 
@@ -115,6 +153,9 @@ class WarpBackend:
         self._wp = {k: wp.zeros(s, dtype=float) for k, s in shapes.items()}
         for k, a in self._wp.items():
             setattr(self, k, t(a))
+        self.solver_cap_kinds = SOLVER_CAP_KINDS
+        self._solver_caps = wp.zeros((N, len(SOLVER_CAP_KINDS)), dtype=int)
+        self.solver_caps = t(self._solver_caps)  # (N, 2) int32 substep counts since the last zero_()
         self.foot_normal_force = self.foot_wrench[:, :, 2]
         self._foot_site = wp.array(np.array(ix.foot_sites, dtype=np.int32), dtype=int)
         self._foot_body = wp.array(np.array(ix.foot_bodies, dtype=np.int32), dtype=int)
@@ -140,20 +181,17 @@ class WarpBackend:
             if self.wp_device.is_cpu:
                 yield
                 return
-            ts = wp.stream_from_torch(torch.cuda.current_stream(self.device))
+            ts = warp_stream_of(torch.cuda.current_stream(self.device))
             ws = self.wp_device.stream
             ws.wait_stream(ts)
             with torch.cuda.stream(wp.stream_to_torch(ws)):
                 yield
             ts.wait_stream(ws)
 
-    def warp_stream(self, torch_stream: torch.cuda.Stream):
-        """The Warp wrapper of a torch stream, made once per stream (call it before a capture:
-        ``external_capture`` then creates nothing while the stream is capturing)."""
-        key = torch_stream.cuda_stream
-        if key not in self._ext_streams:
-            self._ext_streams[key] = wp.stream_from_torch(torch_stream)
-        return self._ext_streams[key]
+    def warp_stream(self, torch_stream: torch.cuda.Stream) -> wp.Stream:
+        """The Warp wrapper of a torch stream (:func:`warp_stream_of`: one per stream per process;
+        call it before a capture so that ``external_capture`` creates nothing while capturing)."""
+        return warp_stream_of(torch_stream)
 
     @contextlib.contextmanager
     def external_capture(self):
@@ -208,6 +246,12 @@ class WarpBackend:
             outputs=[o["foot_wrench"], o["body_contact_force"]],
         )
 
+    def _count_solver_caps(self) -> None:
+        OT = mjw.OverflowType
+        wp.launch(K.solver_cap_kernel, dim=self.nworld,
+                  inputs=[_SOLVER_CAP, int(OT.ITERATIONS), int(OT.LS_ITERATIONS)],
+                  outputs=[self.d.overflow, self._solver_caps])  # fmt: skip
+
     def _step1(self) -> None:
         mjw.step1(self.m, self.d)
         self._controller_inputs()
@@ -218,6 +262,7 @@ class WarpBackend:
             if self._hook is not None:
                 self._hook(self)
             mjw.step2(self.m, self.d)
+            self._count_solver_caps()
             if k == nsubsteps - 1:
                 self._contact_outputs()
             self._step1()
@@ -329,9 +374,9 @@ class WarpBackend:
             nacon = int(self.d.nacon.numpy()[0])
             nefc = self.d.nefc.numpy()
         # ITERATIONS / LS_ITERATIONS only say the solver hit its iteration cap (a converged-enough
-        # solution, as MuJoCo C accepts too); every other flag is a real buffer overflow.
-        solver_cap = int(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS)
-        overflow = overflow & ~solver_cap
+        # solution, as MuJoCo C accepts too; counted in ``solver_caps`` and cleared after every
+        # step2); every other flag is a real buffer overflow.
+        overflow = overflow & ~_SOLVER_CAP
         bad_w = np.flatnonzero(overflow)
         if len(bad_w) or nacon > self.d.naconmax or np.any(nefc > self.d.njmax):
             flags = sorted({mjw.OverflowType(int(f)).name or str(int(f)) for f in overflow[bad_w]})

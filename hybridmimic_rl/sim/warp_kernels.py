@@ -200,3 +200,28 @@ def masked_reset_kernel(
             foot_wrench[w, k, i] = 0.0
     for b in range(body_contact_force.shape[1]):
         body_contact_force[w, b] = 0.0
+
+
+@wp.kernel(enable_backward=False)
+def solver_cap_kernel(
+    cap_bits: int,
+    iter_bit: int,
+    ls_bit: int,
+    # in / out
+    overflow: wp.array[int],
+    solver_caps: wp.array2d[int],  # (N, 2): [iteration caps, line-search caps]
+):
+    """Count, per world, the substeps whose constraint solver stopped at its iteration cap
+    (mujoco_warp's ``OverflowType.ITERATIONS``) or a line search at its cap (``LS_ITERATIONS``), and
+    clear those two bits of the sticky ``overflow`` mask, so every substep is counted anew and only
+    real buffer overflows stay for ``check()``. Launched after every ``step2`` (the solver's
+    half); the counts are read and zeroed by the env once per policy step (a logged metric
+    instead of one printed line per event)."""
+    w = wp.tid()
+    bits = overflow[w]
+    if bits & cap_bits:
+        if bits & iter_bit:
+            solver_caps[w, 0] = solver_caps[w, 0] + 1
+        if bits & ls_bit:
+            solver_caps[w, 1] = solver_caps[w, 1] + 1
+        overflow[w] = bits & ~cap_bits
