@@ -325,3 +325,52 @@ def test_plots_and_time_to(chunked, tmp_path, capsys):
     assert trailing_mean(np.array([1.0, nan, 3.0, 5.0]), 2).tolist() == [1.0, 1.0, 3.0, 4.0]
     assert plot_main([str(hyb), "--out", str(out), "--time-to", "nope>1"]) == 2
     assert "no run has column 'nope'" in capsys.readouterr().err
+
+
+def test_publish_policy_only_and_resume_from_it(chunked, tmp_path, capsys):
+    """``rl.publish``: models/<task>.pt has the weights without the optimiser, loads and plays like the
+    full file, and a chunk resumed from it (fresh optimiser at the stored lr) joins the run and
+    continues its iteration and env-step counts."""
+    from hybridmimic_rl.rl.checkpoint import load_checkpoint
+    from hybridmimic_rl.rl.policy import load_policy
+    from hybridmimic_rl.rl.publish import main as publish_main
+
+    run = tmp_path / "run"
+    shutil.copytree(chunked["run1"], run)
+    assert publish_main([str(run), "--models", str(tmp_path / "models")]) == 0
+    pt, meta_path = tmp_path / "models" / f"{TASK}.pt", tmp_path / "models" / f"{TASK}.json"
+    full = torch.load(run / "latest.pt", weights_only=True)
+    small = load_checkpoint(pt)
+    assert "optimizer_state_dict" not in small and small["infos"]["policy_only"]
+    assert small["iter"] == full["iter"] == 2
+    for net in ("actor_state_dict", "critic_state_dict"):
+        assert small[net].keys() == full[net].keys()
+        assert all(torch.equal(small[net][k], full[net][k]) for k in full[net])
+    lr = full["optimizer_state_dict"]["param_groups"][0]["lr"]
+    assert small["infos"]["learning_rate"] == pytest.approx(lr)
+    assert pt.stat().st_size < 0.6 * (run / "latest.pt").stat().st_size
+    meta = json.loads(meta_path.read_text())
+    assert meta["sha256"] == sha256_file(pt) and meta["source_sha256"] == sha256_file(run / "latest.pt")
+    assert meta["iterations"] == 2 and meta["env_steps"] == 2 * ENVS * STEPS
+    obs = torch.zeros(1, full["actor_state_dict"]["mlp.0.weight"].shape[1])
+    act_full, _ = load_policy(full, device="cpu")
+    act_small, _ = load_policy(small, device="cpu")
+    groups = {g: obs for g in act_full.obs_groups}
+    assert torch.equal(act_full(groups), act_small(groups))
+
+    run_chunk(tmp_path / "c", tmp_path / "t", 300, ["max_iterations=1"], resume=pt)
+    log = (tmp_path / "c" / "train.log").read_text()
+    assert "policy-only file: fresh optimiser" in log and f"lr {lr:.3e}" in log
+    assert chunks_main(["join", str(tmp_path / "c"), str(run)]) == 0
+    info = json.loads((run / "run.json").read_text())
+    assert [c["first_iteration"] for c in info["chunks"]] == [1, 3]
+    resumed = torch.load(run / "latest.pt", weights_only=True)
+    assert resumed["iter"] == 3 and resumed["infos"]["tot_timesteps"] == 3 * ENVS * STEPS
+    assert "optimizer_state_dict" in resumed  # the continued run saves full checkpoints again
+    # resumed from neither latest.pt nor the published file: still refused
+    run2 = tmp_path / "run2"
+    shutil.copytree(chunked["run1"], run2)
+    assert publish_main([str(run2), "--models", str(tmp_path / "models2")]) == 0
+    other = copy_chunk(tmp_path / "c", tmp_path / "c_other", resume_sha256="0" * 64)
+    capsys.readouterr()
+    refused(capsys, other, run2, "which is not", "latest.pt")

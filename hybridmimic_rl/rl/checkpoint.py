@@ -8,6 +8,13 @@ weights_only=True)``)::
     infos = {format, task_id, variant, env_cfg (JSON dict), agent_cfg (JSON dict),
              tot_timesteps, tot_time, env_layout, ext_modules (train.py ext=, [] if none)}
 
+A **policy-only** checkpoint (:func:`policy_only`, the files under ``models/``) is the same dict
+without ``optimizer_state_dict`` and with ``infos["policy_only"] = True``, ``infos["learning_rate"]``
+(the adaptive rate PPO had reached) and ``infos["source_sha256"]`` (the full checkpoint it was
+cut from): weights and observation normalisers only, a third of the size. It plays, exports and
+evaluates like the full file; ``resume=`` continues it with a fresh optimiser at the stored
+iteration count, step/time totals and learning rate (``HybridRunner.load``).
+
 Configs are stored as JSON-able dicts (never pickled objects). :func:`load_checkpoint` refuses, with
 one line naming the file: a missing, empty, truncated or non-torch file; one holding other pickled
 objects (never unpickled, and no advice to load it with ``weights_only=False``); one without our
@@ -93,7 +100,10 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if not isinstance(ckpt, dict):
         raise CheckpointError(f"checkpoint {path} is a {type(ckpt).__name__}, not a dict")
-    missing = [k for k in _REQUIRED if k not in ckpt]
+    required = _REQUIRED
+    if isinstance(ckpt.get("infos"), dict) and ckpt["infos"].get("policy_only"):
+        required = tuple(k for k in _REQUIRED if k != "optimizer_state_dict")
+    missing = [k for k in required if k not in ckpt]
     if missing:
         raise CheckpointError(f"checkpoint {path} lacks {missing} (not a hybridmimic-rl training checkpoint)")
     infos = ckpt["infos"]
@@ -200,3 +210,24 @@ def sha256_file(path: str | Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def is_policy_only(ckpt: dict) -> bool:
+    """Whether a loaded checkpoint is a policy-only file (no optimiser state)."""
+    return bool(ckpt["infos"].get("policy_only", False))
+
+
+def policy_only(ckpt: dict, source_sha256: str | None = None) -> dict:
+    """The policy-only copy of a full training checkpoint: actor / critic weights (normalisers
+    included), iteration and metadata; no optimiser state. ``infos["learning_rate"]`` keeps the
+    learning rate the optimiser had (its param group's ``lr``) for a resume."""
+    if is_policy_only(ckpt):
+        return ckpt
+    groups = ckpt["optimizer_state_dict"].get("param_groups") or [{}]
+    infos = dict(ckpt["infos"])
+    infos.update(policy_only=True, source_sha256=source_sha256)
+    if "lr" in groups[0]:
+        infos["learning_rate"] = float(groups[0]["lr"])
+    keep = {k: v for k, v in ckpt.items() if k not in ("optimizer_state_dict", "infos")}
+    keep = {k: v for k, v in keep.items() if not k.startswith("rnd_optimizer")}
+    return {**keep, "infos": infos}

@@ -20,7 +20,8 @@ A chunk is refused (one line naming the file and value, exit 2) when its checkpo
 missing, not consecutive, truncated or do not match chunk.json's size / sha256, when the
 checkpoint does not load with ``weights_only=True``, when it is from another task than the run,
 or when it does not continue the run: its first iteration must be the run's last + 1, it must have
-resumed from the run's ``latest.pt`` (sha256 in chunk.json), and its env-step count must continue.
+resumed from the run's ``latest.pt`` or from the policy-only ``models/`` file published from it
+(``rl.publish``; sha256 in chunk.json), and its env-step count must continue.
 ``status RUN_DIR`` prints the run; ``rebuild RUN_DIR`` rewrites metrics.csv and train.log.
 """
 
@@ -172,7 +173,11 @@ def check_continues(run: dict | None, run_dir: Path, meta: dict, ckpt: dict, fir
             f"chunk starts at iteration {first + 1}, run {run_dir} ends at iteration {run_end}: "
             f"it does not continue the run (resume from {run_dir / 'latest.pt'})"
         )
-    if last and meta.get("resume_sha256") and meta["resume_sha256"] != last["sha256"]:
+    published = (run or {}).get("published") or {}
+    from_model = bool(last) and published.get("source_sha256") == last["sha256"] and (
+        meta.get("resume_sha256") == published.get("sha256")
+    )  # resumed from the run's models/ file (``rl.publish``), cut from latest.pt
+    if last and meta.get("resume_sha256") and meta["resume_sha256"] != last["sha256"] and not from_model:
         raise ChunkError(
             f"chunk resumed from {meta.get('resume')!r}, which is not {run_dir / 'latest.pt'} "
             f"(sha256 {meta['resume_sha256'][:12]}... vs {last['sha256'][:12]}...)"

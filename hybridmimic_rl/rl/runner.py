@@ -50,6 +50,7 @@ from hybridmimic_rl.rl.checkpoint import (
     CheckpointError,
     atomic_torch_save,
     check_compatible,
+    is_policy_only,
     load_checkpoint,
     make_infos,
     shape_mismatches,
@@ -151,6 +152,7 @@ class HybridRunner(OnPolicyRunner):
         self._saved_iter: int | None = None  # completed-iteration count of the last checkpoint written
         self._learning = False
         self.history: list[dict] = []  # per-iteration summary (what the progress line prints)
+        self.resumed_policy_only = False  # the last load() read a policy-only file (fresh optimiser)
         self.use_tf32 = bool(train_cfg.get("tf32", False)) and torch.device(device).type == "cuda"
         super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         self.logger = ProgressLogger(
@@ -356,6 +358,10 @@ class HybridRunner(OnPolicyRunner):
         ckpt = load_checkpoint(path, map_location=map_location or self.device)
         check_compatible(ckpt, self.task_id, self.variant, path)
         self._check_fits(ckpt, path)
+        fresh_optimizer = is_policy_only(ckpt)
+        if fresh_optimizer:  # models/ files: weights + normalisers, a new optimiser at the stored lr
+            base = load_cfg or {"actor": True, "critic": True, "iteration": True}
+            load_cfg = {**base, "optimizer": False}
         try:
             self.alg.load(ckpt, load_cfg, strict)
         except RuntimeError as e:  # a mismatch the shape check does not see (e.g. the optimizer's)
@@ -363,6 +369,11 @@ class HybridRunner(OnPolicyRunner):
             raise CheckpointError(
                 f"checkpoint {path} does not fit this network/observation layout: {first}"
             ) from e
+        if fresh_optimizer and ckpt["infos"].get("learning_rate") is not None:
+            self.alg.learning_rate = float(ckpt["infos"]["learning_rate"])
+            for group in self.alg.optimizer.param_groups:
+                group["lr"] = self.alg.learning_rate
+        self.resumed_policy_only = fresh_optimizer
         self.current_learning_iteration = int(ckpt["iter"])
         self.logger.tot_timesteps = int(ckpt["infos"].get("tot_timesteps", 0))
         self.logger.tot_time = float(ckpt["infos"].get("tot_time", 0.0))

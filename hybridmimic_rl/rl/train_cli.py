@@ -252,9 +252,10 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     )
     if opts.resume:
         runner.load(opts.resume)
+        fresh = " (policy-only file: fresh optimiser, Adam moments start at zero)"
         print(
             f"[train] resumed {opts.resume} at iteration {runner.current_learning_iteration}, "
-            f"lr {runner.alg.learning_rate:.3e}"
+            f"lr {runner.alg.learning_rate:.3e}" + (fresh if runner.resumed_policy_only else "")
         )
     if info.is_main:
         print(
