@@ -24,8 +24,8 @@ from hybridmimic_rl.envs.config import MimicEnvCfg
 from hybridmimic_rl.envs.mimic_env import MimicEnv
 
 from .cfgs import resolve_entry_point
-
-ENTRY_POINT = "tasks.gym_env:MimicGymEnv"
+from .registry import ENTRY_POINT as ENTRY_POINT  # the string gymnasium resolves to MimicGymEnv
+from .registry import apply_overrides
 
 
 class MimicGymEnv(MimicEnv, gym.Env):
@@ -56,8 +56,6 @@ class MimicGymEnv(MimicEnv, gym.Env):
         rsl_rl_cfg_entry_point: Any = None,
         **overrides: Any,
     ) -> None:
-        from .registry import apply_overrides
-
         if render_mode is not None:
             raise ValueError(
                 f"render_mode={render_mode!r}: the T1 tasks do not render through gymnasium; "

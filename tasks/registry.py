@@ -1,5 +1,9 @@
 """The registry behind :mod:`tasks` (see its docstring): the tasks live in gymnasium's registry.
 
+It stands alone: the entry point :class:`tasks.gym_env.MimicGymEnv` is named by its import path
+(:data:`ENTRY_POINT`, resolved by gymnasium when a task is made), and ``tasks.gym_env`` imports
+this module (for :func:`apply_overrides`), never the reverse.
+
 A task is a gymnasium spec whose kwargs hold an ``env_cfg_entry_point`` and an
 ``rsl_rl_cfg_entry_point`` (Isaac Lab's contract); :func:`list_tasks` lists exactly those, in the
 order they were registered, so a task that a user's package registers with ``gymnasium.register``
@@ -28,8 +32,8 @@ from .clips import (
     folder_sources,
     library_sources,
 )
-from .gym_env import ENTRY_POINT
 
+ENTRY_POINT = "tasks.gym_env:MimicGymEnv"  # every task's gymnasium entry point (a string: no import)
 ENV_CFG_KEY = "env_cfg_entry_point"
 AGENT_CFG_KEY = "rsl_rl_cfg_entry_point"
 PLAY = "-Play"
