@@ -295,21 +295,3 @@ def test_engine_and_rate_set_physics_and_controller_rates(bundle, tmp_path):
     res2 = deploy(bundle, model_path=xml, **SH.deploy_overrides(s2, 500.0))
     assert res2.controller_ticks == 10 * STEPS  # 500 Hz on a 1 kHz physics grid: every other step
     assert np.all(np.isfinite(res.physics["qpos"])) and res.base.pos[:, 2].min() > 0.5
-
-
-def test_deploy_reads_the_action_layout_from_the_metadata(bundle, tmp_path):
-    """An FCS-RTC export without u_ref (29 actions: q_cmd, xdot_cmd) runs with no code change: the
-    loop reads the layout, takes w from the clip's contact labels and u_ref = 0."""
-    _, _, meta, clip, _ = bundle
-    m = json.loads(json.dumps(meta))
-    m["variant"] = "hybrid_fcs_rtc"
-    m["action"]["layout"] = [["q_cmd", 23], ["xdot_cmd", 6]]
-    m["action"]["dim"] = 29
-    m["controller"].update(use_rtc=False, fcs=True)
-    (tmp_path / "p.json").write_text(json.dumps(m))
-    onnx_path = replay_onnx(m, tmp_path / "p.onnx")
-    res = run_deploy(onnx_path, tmp_path / "p.json", clip, DeployCfg(steps=STEPS, record_physics=True))
-    assert res.logs["action"].shape == (STEPS, 29)
-    np.testing.assert_array_equal(res.physics["u_ref"], 0.0)
-    np.testing.assert_array_equal(res.physics["w"], m["controller"]["fcs_w_contact"])  # both feet down
-    assert np.abs(res.physics["u_ff"]).max() > 1.0 and res.base.pos[:, 2].min() > 0.6

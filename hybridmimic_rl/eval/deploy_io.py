@@ -121,8 +121,12 @@ def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact:
 
 
 def controller_params(meta: dict) -> CentroidalParams:
-    """The controller gains of the deploy metadata (``meta["controller"]``, with ``use_rtc``)."""
-    return CentroidalParams.from_cfg(meta["controller"])
+    """The controller gains of the deploy metadata (``meta["controller"]``, with ``use_rtc``). A
+    -RTC export has no ``K_tau`` (its cost has no reference-torque term): the weight is 0."""
+    c = dict(meta["controller"])
+    if not c.get("use_rtc", True):
+        c.setdefault("K_tau", 0.0)
+    return CentroidalParams.from_cfg(c)
 
 
 def initial_state(model: mujoco.MjModel, ref: dict) -> tuple[np.ndarray, np.ndarray]:
