@@ -1,6 +1,8 @@
 """The import layering (docs/INTERFACES.md): each layer imports only layers below it, nothing below
-``rl/`` imports ``rl/``, ``eval/`` imports no command-line module, and no module imports a private
-name (``_x``) of another package. Imports inside functions count too (read with ``ast``)."""
+``rl/`` imports ``rl/``, ``eval/`` imports no command-line module, no module imports a private
+name (``_x``) of another package, and no two modules import each other, directly or round a
+longer circle (a library module stands alone; its command line imports it, never the reverse).
+Imports inside functions count too (read with ``ast``)."""
 
 from __future__ import annotations
 
@@ -24,7 +26,17 @@ LAYER = {
     "hybridmimic_rl.rl": 4,
     "hybridmimic_rl.eval": 5,
 }
-CLI_MODULES = {"train", "play", "export", "hybridmimic_rl.rl.train_cli", "hybridmimic_rl.rl.play_cli"}
+CLI_MODULES = {
+    "train", "play", "export", "hybridmimic_rl.rl.train_cli", "hybridmimic_rl.rl.play_cli",
+    "hybridmimic_rl.eval.sim2sim",  # the sim2sim command line; its library is eval.sim2sim_eval
+}  # fmt: skip
+# Import circles that exist today and are being removed in another branch (the motion tools'
+# library <-> command-line pairs). The no-cycle test tolerates exactly these, nothing else, and
+# fails once one of them is gone so that its entry is removed too: empty this when they are fixed.
+KNOWN_MOTION_CYCLES: frozenset[frozenset[str]] = frozenset({
+    frozenset({"hybridmimic_rl.motion.importers", "hybridmimic_rl.motion.importers_cli"}),
+    frozenset({"hybridmimic_rl.motion.retarget", "hybridmimic_rl.motion.retarget_cli"}),
+})  # fmt: skip
 
 
 def package_of(module: str) -> str | None:
@@ -61,6 +73,65 @@ def imports(module: str, path: Path) -> list[tuple[str, list[str], int]]:
     return out
 
 
+def import_graph(mods: dict[str, Path]) -> dict[str, dict[str, int]]:
+    """``{module: {imported module: first line}}`` over ``mods``: ``import a.b`` and ``from a import b``
+    (``a.b`` a module) point at ``a.b``, ``from a import name`` at ``a``; modules outside ``mods``
+    and a module's import of itself are left out."""
+    graph: dict[str, dict[str, int]] = {}
+    for module, path in mods.items():
+        out: dict[str, int] = {}
+        for target, names, line in imports(module, path):
+            subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in mods]
+            hits = subs + ([target] if target in mods and (not names or len(subs) < len(names)) else [])
+            for hit in hits:
+                if hit != module:
+                    out.setdefault(hit, line)
+        graph[module] = out
+    return graph
+
+
+def import_cycles(graph: dict[str, dict[str, int]]) -> list[frozenset[str]]:
+    """The strongly connected components of more than one module (Tarjan): every set of modules
+    that import each other, directly or round a circle."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[frozenset[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(frozenset(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def describe_cycle(graph: dict[str, dict[str, int]], cycle: frozenset[str]) -> str:
+    """The import statements inside one cycle, ``a:line -> b``."""
+    edges = [(a, b, line) for a in sorted(cycle) for b, line in graph[a].items() if b in cycle]
+    return "; ".join(f"{a}:{line} -> {b}" for a, b, line in edges)
+
+
 MODULES = modules()
 
 
@@ -76,6 +147,40 @@ def test_module_respects_the_layering(module):
             assert not any(n.startswith("_") for n in names), f"{where}: a private name {names}"
         if own == "hybridmimic_rl.eval":
             assert target not in CLI_MODULES, f"{where}: eval/ must not import a command-line module"
+
+
+def test_no_two_modules_import_each_other():
+    """No import circle of any length, imports inside functions included; only the listed motion
+    pairs are tolerated, and each of them must still be a circle (else remove it from the list)."""
+    graph = import_graph(MODULES)
+    cycles = import_cycles(graph)
+    new = [c for c in cycles if c not in KNOWN_MOTION_CYCLES]
+    assert not new, "import circles: " + " | ".join(describe_cycle(graph, c) for c in new)
+    gone = [sorted(c) for c in KNOWN_MOTION_CYCLES if c not in cycles]
+    assert not gone, f"KNOWN_MOTION_CYCLES lists {gone}, no longer a circle: remove it from the list"
+
+
+def test_the_cycle_check_sees_a_circle(tmp_path):
+    """A three-module circle (one import inside a function, one relative) and a pair are found, a
+    chain is not; a package importing its submodule is an edge to that submodule."""
+    pkg = tmp_path / "p"
+    pkg.mkdir()
+    files = {
+        "__init__.py": "from . import a\n",
+        "a.py": "import p.b\n",
+        "b.py": "def f():\n    from .c import x\n",
+        "c.py": "from p import a\n",
+        "d.py": "from p.e import y\n",
+        "e.py": "from p import d\n",
+        "f.py": "import p.a\n",
+    }
+    for name, text in files.items():
+        (pkg / name).write_text(text)
+    mods = {("p" if n == "__init__.py" else f"p.{n[:-3]}"): pkg / n for n in files}
+    graph = import_graph(mods)
+    assert graph["p"] == {"p.a": 1} and graph["p.b"] == {"p.c": 2}
+    assert sorted(sorted(c) for c in import_cycles(graph)) == [["p.a", "p.b", "p.c"], ["p.d", "p.e"]]
+    assert "p.b:2 -> p.c" in describe_cycle(graph, frozenset({"p.a", "p.b", "p.c"}))
 
 
 def test_the_checks_see_a_violation(tmp_path):

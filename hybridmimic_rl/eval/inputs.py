@@ -4,12 +4,15 @@ clip unless allowed otherwise), the clip against the exported policy's robot, th
 from __future__ import annotations
 
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
 
+from hybridmimic_rl.rl.preflight import InputError
 
-class Sim2SimError(ValueError):
+
+class Sim2SimError(InputError):
     """Bad input to the evaluation (checkpoint, clip, option); the message names it."""
 
 
@@ -22,9 +25,12 @@ def same_clip(a, b) -> bool:
     )
 
 
-def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False):
+def load_inputs(
+    ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False, ckpt: dict | None = None
+):
     """Checkpoint + the clip both rollouts use, and whether that clip is the training clip
-    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare).
+    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare). ``ckpt``:
+    the checkpoint already loaded from ``ckpt_path`` (else it is loaded here).
 
     Errors (naming the file) for a bad checkpoint, an unloadable clip, and a ``motion`` that
     differs from the checkpoint's training clip unless ``allow_other_motion``."""
@@ -32,7 +38,7 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
     from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
 
     try:
-        ckpt = load_checkpoint(ckpt_path)
+        ckpt = ckpt if ckpt is not None else load_checkpoint(ckpt_path)
     except CheckpointError as e:
         raise Sim2SimError(str(e)) from e
     trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
@@ -40,7 +46,7 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
         raise Sim2SimError(f"checkpoint {ckpt_path} names no motion (env_cfg.command.motion); pass --motion")
     try:
         trained_clip = load_motion(trained) if trained is not None else None
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
         if motion is None:
             raise Sim2SimError(
                 f"the checkpoint's training clip {trained!r} cannot be loaded: {e}; pass --motion"
@@ -50,7 +56,7 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
         return ckpt, trained_clip, str(trained), True
     try:
         clip = load_motion(motion)
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
         raise Sim2SimError(f"motion clip {motion!r} cannot be loaded: {e}") from e
     same = None if trained_clip is None else same_clip(clip, trained_clip)
     if same is False and not allow_other_motion:

@@ -66,7 +66,13 @@ def markdown_table(report: dict) -> str:
 
 
 def atomic_write_json(path: Path, obj: dict) -> None:
+    """Write ``obj`` as JSON to ``path.tmp`` and move it onto ``path``; a failed write or move
+    (e.g. ``path`` is a folder) removes the temporary file."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(obj, indent=2))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

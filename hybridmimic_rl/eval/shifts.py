@@ -97,12 +97,16 @@ class ShiftCfg:
     push_vel: tuple[float, ...] = (0.5, 0.5, 0.2, 0.52, 0.52, 0.78)
 
     def validate(self) -> None:
+        """Every range finite and ordered, the seed a non-negative int, ``model`` with a perturbed
+        robot; :class:`ShiftError` names the option and the value."""
         parse_shifts(self.names or ("none",))
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ShiftError(f"--seed must be an int >= 0 (numpy seeds), got {self.seed!r}")
         f = self.friction
-        if f is not None and not (0.0 < f[0] <= f[1]):
-            raise ShiftError(f"friction range must satisfy 0 < lo <= hi, got {f}")
-        if not 0.0 <= self.mass_scale < 1.0:
-            raise ShiftError(f"mass scale must be in [0, 1), got {self.mass_scale}")
+        if f is not None and not (len(f) == 2 and all(math.isfinite(x) for x in f) and 0.0 < f[0] <= f[1]):
+            raise ShiftError(f"--friction LO HI must be finite with 0 < LO <= HI, got {tuple(f)}")
+        if not (math.isfinite(self.mass_scale) and 0.0 <= self.mass_scale < 1.0):
+            raise ShiftError(f"--mass-scale must be in [0, 1) (masses x U(1-a, 1+a)), got {self.mass_scale}")
         if (
             "model" in self.names
             and "robot" not in self.names
@@ -113,9 +117,9 @@ class ShiftCfg:
                 "is perturbed: add the robot shift (or base with --mass-scale > 0)"
             )
         lo, hi = self.latency_ms
-        if not 0.0 < lo <= hi:
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
             raise ShiftError(f"latency range must satisfy 0 < lo <= hi ms, got {self.latency_ms}")
-        if not self.rate_hz > 0:
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ShiftError(f"rate must be > 0 Hz, got {self.rate_hz}")
 
     @property

@@ -3,8 +3,10 @@ mean ± std over the runs, the lowest and second-lowest mean of each task marked
 underlined), and the per-run success (the deploy rollout did not fall).
 
 ``python -m hybridmimic_rl.eval.sim2sim --table CKPT [CKPT ...] --out-dir DIR [--runs 16] [--shift ...]``
-writes ``DIR/table.md`` (Markdown: ``**best**``, ``<u>second</u>``), ``DIR/table.csv`` (one row per
-cell, a ``<metric>_mark`` column: ``best`` / ``second`` / empty), ``DIR/runs.csv`` (one row per run),
+(the command line :mod:`hybridmimic_rl.eval.sim2sim` calls this module, which imports the
+evaluation library :mod:`hybridmimic_rl.eval.sim2sim_eval`, never the command line) writes
+``DIR/table.md`` (Markdown: ``**best**``, ``<u>second</u>``), ``DIR/table.csv`` (one row per cell,
+a ``<metric>_mark`` column: ``best`` / ``second`` / empty), ``DIR/runs.csv`` (one row per run),
 ``DIR/table.json`` (every cell's full report) and the paper's Figs. 3-5 per task
 (:mod:`hybridmimic_rl.eval.figures`). Every cell runs the same shifts with the same seeds, so run
 ``i`` of every cell meets the same perturbed robot (a paired comparison). A task is the clip the
@@ -19,8 +21,9 @@ import io
 from dataclasses import dataclass
 from pathlib import Path
 
-from hybridmimic_rl.eval.inputs import Sim2SimError, load_inputs
+from hybridmimic_rl.eval.inputs import Sim2SimError
 from hybridmimic_rl.eval.report import COLUMNS, fmt
+from hybridmimic_rl.rl.preflight import InputError
 
 VARIANT_LABELS = {
     "beyondmimic": "BeyondMimic",
@@ -31,6 +34,7 @@ VARIANT_LABELS = {
 VARIANT_ORDER = tuple(VARIANT_LABELS)  # Table V's row order within a task
 METRICS = tuple(k for k, _ in COLUMNS)
 TABLE_FORMAT = "hybridmimic-sim2sim-table-1"
+TABLE_FILES = ("table.md", "table.csv", "runs.csv", "table.json")
 
 
 @dataclass
@@ -150,44 +154,70 @@ def runs_csv(cells: list[Cell]) -> str:
     return buf.getvalue()
 
 
-def check_cells(ckpts: list[str], cfg) -> list[tuple[str, str]]:
-    """``(task, variant)`` of every checkpoint before anything runs; an error names a duplicate."""
-    seen: dict[tuple[str, str], str] = {}
-    for ck in ckpts:
-        ckpt, _clip, motion, _same = load_inputs(ck, cfg.motion, cfg.allow_other_motion)
-        key = (task_name(motion), str(ckpt["infos"]["variant"]))
+def plan_cells(ckpts: list[str], cfg, out_dir: Path) -> list:
+    """Check every cell before anything runs (:func:`~hybridmimic_rl.eval.sim2sim_eval.plan_evaluation`
+    with the cell's export folder under ``out_dir``), then that no two checkpoints are the same
+    ``(task, variant)`` and that ``out_dir`` can take the table files and figures; the plans, in
+    the order given. Nothing is written."""
+    from hybridmimic_rl.eval.figures import figure_names
+    from hybridmimic_rl.eval.preflight import check_out_dir
+    from hybridmimic_rl.eval.sim2sim_eval import EXPORT_FILES, plan_evaluation
+
+    try:
+        check_out_dir(out_dir, "--out-dir", TABLE_FILES)
+    except InputError as e:
+        raise Sim2SimError(str(e)) from None
+    plans, seen = [], {}
+    for i, ck in enumerate(ckpts):
+        plan = plan_evaluation(ck, dataclasses.replace(cfg, export_dir=str(out_dir / "exported")))
+        plan.export_dir = out_dir / "exported" / f"{i:02d}_{plan.variant}"
+        key = (task_name(plan.motion), plan.variant)
         if key in seen:
             raise Sim2SimError(
                 f"checkpoints {seen[key]} and {ck} are both task {key[0]!r} x variant {key[1]!r}"
             )
         seen[key] = ck
-    return list(seen)
+        plans.append(plan)
+    try:
+        for task in dict.fromkeys(task_name(p.motion) for p in plans):
+            check_out_dir(out_dir, "--out-dir", figure_names(task))
+        for p in plans:
+            check_out_dir(p.export_dir, "--out-dir", EXPORT_FILES)
+    except InputError as e:
+        raise Sim2SimError(str(e)) from None
+    return plans
 
 
 def run_table(ckpts: list[str], cfg, out_dir: Path, log=print) -> dict:
-    """Evaluate every checkpoint under ``cfg`` and write the table files and figures to ``out_dir``."""
+    """Evaluate every checkpoint under ``cfg`` and write the table files and figures to ``out_dir``
+    (every cell is checked first: :func:`plan_cells`)."""
+    cfg.validate()
+    return run_planned_table(plan_cells(ckpts, cfg, out_dir), cfg, out_dir, log)
+
+
+def run_planned_table(plans: list, cfg, out_dir: Path, log=print) -> dict:
+    """Run the checked cells of :func:`plan_cells`; write ``table.md``, ``table.csv``,
+    ``runs.csv``, ``table.json`` and Figs. 3-5 per task to ``out_dir``."""
     from hybridmimic_rl.eval.figures import task_figures
     from hybridmimic_rl.eval.report import atomic_write_json
-    from hybridmimic_rl.eval.sim2sim import evaluate_detailed
+    from hybridmimic_rl.eval.sim2sim_eval import run_evaluation
 
-    cfg.validate()
-    keys = check_cells(ckpts, cfg)
     if cfg.runs < 16:
         log(f"[table] note: {cfg.runs} runs per cell (the paper's protocol here is >= 16)")
     out_dir.mkdir(parents=True, exist_ok=True)
     cells, traces, reports = [], {}, []
-    for i, (ck, key) in enumerate(zip(ckpts, keys, strict=True)):
-        log(f"[table] cell {i + 1}/{len(ckpts)}: task {key[0]} x {VARIANT_LABELS.get(key[1], key[1])} ({ck})")
-        export = str(out_dir / "exported" / f"{i:02d}_{key[1]}")
-        c = dataclasses.replace(cfg, export_dir=export, record_first_run=True)
-        report, tr = evaluate_detailed(ck, c, log)
+    for i, plan in enumerate(plans):
+        label = VARIANT_LABELS.get(plan.variant, plan.variant)
+        log(f"[table] cell {i + 1}/{len(plans)}: task {task_name(plan.motion)} x {label} ({plan.ckpt_path})")
+        c = dataclasses.replace(cfg, export_dir=str(plan.export_dir), record_first_run=True)
+        report, tr = run_evaluation(plan, c, log)
         cell = cell_from_report(report)
         cells.append(cell)
         traces[(cell.task, cell.variant)] = tr
         reports.append(report)
     cells = sorted_cells(cells)
     md = table_markdown(cells, caption(cfg))
-    files = [out_dir / n for n in ("table.md", "table.csv", "runs.csv", "table.json")]
+    files = [out_dir / n for n in TABLE_FILES]
     files[0].write_text(md + "\n")
     files[1].write_text(table_csv(cells))
     files[2].write_text(runs_csv(cells))
