@@ -7,13 +7,16 @@
   reference's initial heading is used instead and the axis label says so.
 * Fig. 4 (``fig4_<task>.png``): the left foot's vertical ground reaction force per variant: the
   simulated one (MuJoCo contact forces of the deploy loop) and, for hybrid variants, the
-  controller's F*_z (eq. 12). Shaded: the contact state says "contact", ``w_left > 0`` (for FCS
-  variants w comes from the reference, so this is the reference schedule, as in the paper's
-  caption); for BeyondMimic (no w) the clip's contact label.
+  controller's F*_z (eq. 12). Shaded, as in the paper's caption: for HybridMimic where its
+  learned ``w_left > 0``; for the FCS variants where their fixed contact schedule says contact
+  (the reference foot height below ``fcs_contact_height``, 0.007 m); for BeyondMimic (no w) where
+  the clip's contact label does.
 * Fig. 5 (``fig5_<task>.png``): left and right knee-pitch torques per variant: applied (the
-  joint torque MuJoCo applied, motor strength included), u_FF and u_ref (hybrid variants), shaded
-  by ``w_i > 0`` (BeyondMimic: the clip's contact label).
+  joint torque MuJoCo applied, motor strength included), u_FF (hybrid variants) and u_ref (the
+  variants whose policy outputs it: HybridMimic and HybridMimic+FCS; FCS-RTC has none), shaded
+  as Fig. 4 for that foot.
 
+Legends sit to the right of the axes, off the curves.
 Matplotlib's object API only (no pyplot, no global backend change).
 """
 
@@ -24,6 +27,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from hybridmimic_rl.envs.actions import action_terms
+from hybridmimic_rl.envs.variants import get_variant
 from hybridmimic_rl.math.quat_np import quat_to_matrix
 from robots.t1.constants import JOINT_NAMES
 
@@ -53,14 +58,31 @@ def shade(ax, t: np.ndarray, on: np.ndarray, color: str = "0.85") -> None:
         ax.axvspan(t[a], t[b - 1] + dt, color=color, lw=0)
 
 
-def contact_shading(phys: dict, variant_is_hybrid: bool, foot: int) -> tuple[np.ndarray, str]:
-    if variant_is_hybrid:
-        return phys["w"][:, foot] > 0, f"w_{'left' if foot == 0 else 'right'} > 0"
+def contact_shading(phys: dict, variant: str, foot: int) -> tuple[np.ndarray, str]:
+    """What is shaded for one foot, and its legend text: HybridMimic's learned ``w_i > 0``; for
+    FCS variants their fixed schedule (the deploy loop's reference contact: reference foot height
+    below ``fcs_contact_height``, the paper's Fig. 4 caption); for BeyondMimic the clip's label."""
+    v = get_variant(variant)
+    side = "left" if foot == 0 else "right"
+    if v.hybrid and v.learned_contact:
+        return phys["w"][:, foot] > 0, f"w_{side} > 0"
+    if v.hybrid:
+        return phys["ref_contact"][:, foot] > 0.5, "FCS schedule: contact (reference foot height)"
     return phys["ref_contact"][:, foot] > 0.5, "clip contact label"
 
 
+def has_u_ref(variant: str) -> bool:
+    """Whether the variant's policy outputs u_ref (not BeyondMimic, not FCS-RTC: paper Sec. V (iv))."""
+    return any(name == "u_ref" for name, _ in action_terms(variant))
+
+
+def outside_legend(ax, fontsize: float = 8) -> None:
+    """The legend to the right of the axes, off the curves (constrained layout makes room)."""
+    ax.legend(fontsize=fontsize, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
 def fig3(task: str, entries: list, path: Path) -> Path:
-    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    fig = Figure(figsize=(10, 4.5), layout="constrained")
     ax = fig.add_subplot()
     tr0 = entries[0][2]
     u, what = travel_direction(tr0.ref.pos, tr0.ref.quat[0])
@@ -82,13 +104,13 @@ def fig3(task: str, entries: list, path: Path) -> Path:
         ylabel="p̂ (m)",
         title=f"Fig. 3: base trajectory along the direction of travel — {task}\n{what}",
     )
-    ax.legend(fontsize=8)
+    outside_legend(ax)
     fig.savefig(path, dpi=120)
     return path
 
 
 def fig4(task: str, entries: list, path: Path) -> Path:
-    fig = Figure(figsize=(8, 2.6 * len(entries)), layout="constrained")
+    fig = Figure(figsize=(10, 2.6 * len(entries)), layout="constrained")
     axes = fig.subplots(len(entries), 1, squeeze=False)[:, 0]
     for ax, (label, variant, tr) in zip(axes, entries, strict=True):
         ax.set(ylabel="left foot F_z (N)", title=f"{label}")
@@ -96,14 +118,13 @@ def fig4(task: str, entries: list, path: Path) -> Path:
             ax.set_title(f"{label}: run 0 blew up, nothing to show")
             continue
         ph = tr.deploy.physics
-        hybrid = variant != "beyondmimic"
-        on, what = contact_shading(ph, hybrid, 0)
+        on, what = contact_shading(ph, variant, 0)
         shade(ax, ph["time"], on)
         ax.plot(ph["time"], ph["grf_z"][:, 0], color="tab:blue", label="simulated (MuJoCo contact)")
-        if hybrid:
+        if get_variant(variant).hybrid:
             ax.plot(ph["time"], ph["F_star"][:, 0, 2], color="tab:red", lw=1, label="controller F*_z")
         ax.plot([], [], color="0.85", lw=6, label=f"shaded: {what}")
-        ax.legend(fontsize=8, loc="upper right")
+        outside_legend(ax)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"Fig. 4: left-foot vertical ground reaction force — {task}")
     fig.savefig(path, dpi=120)
@@ -111,7 +132,7 @@ def fig4(task: str, entries: list, path: Path) -> Path:
 
 
 def fig5(task: str, entries: list, path: Path) -> Path:
-    fig = Figure(figsize=(11, 2.6 * len(entries)), layout="constrained")
+    fig = Figure(figsize=(13, 2.6 * len(entries)), layout="constrained")
     axes = fig.subplots(len(entries), 2, squeeze=False)
     for row, (label, variant, tr) in zip(axes, entries, strict=True):
         for foot, (ax, joint) in enumerate(zip(row, KNEES, strict=True)):
@@ -120,23 +141,34 @@ def fig5(task: str, entries: list, path: Path) -> Path:
                 ax.set_title(f"{label}: run 0 blew up, nothing to show")
                 continue
             ph, j = tr.deploy.physics, JOINT_NAMES.index(joint)
-            hybrid = variant != "beyondmimic"
-            on, what = contact_shading(ph, hybrid, foot)
+            on, what = contact_shading(ph, variant, foot)
             shade(ax, ph["time"], on)
             ax.plot(ph["time"], ph["tau"][:, j], color="k", lw=1.2, label="applied")
-            if hybrid:
+            if get_variant(variant).hybrid:
                 ax.plot(ph["time"], ph["u_ff"][:, j], color="tab:red", lw=1, label="u_FF")
+            if has_u_ref(variant):
                 ax.plot(ph["time"], ph["u_ref"][:, j], color="tab:green", lw=1, label="u_ref")
+            what = what.replace("w_left", "w_i").replace("w_right", "w_i")  # the row's legend: both knees
             ax.plot([], [], color="0.85", lw=6, label=f"shaded: {what}")
-            ax.legend(fontsize=7, loc="upper right")
+            if foot == 1:  # one legend per row, right of the right knee's axes
+                outside_legend(ax, 7)
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(f"Fig. 5: knee-pitch torques (applied, u_FF, u_ref) — {task}")
+    fig.suptitle(f"Fig. 5: knee-pitch torques (applied, u_FF; u_ref where the policy outputs it) — {task}")
     fig.savefig(path, dpi=120)
     return path
 
 
+FIGURES = ((3, fig3), (4, fig4), (5, fig5))
+
+
+def figure_names(task: str) -> list[str]:
+    """The file names of one task's Figs. 3-5 (``fig<n>_<task>.png``, the task made file-safe)."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in task)
+    return [f"fig{n}_{safe}.png" for n, _ in FIGURES]
+
+
 def task_figures(task: str, entries: list, out_dir: Path) -> list[Path]:
     """Figs. 3-5 of one task; ``entries``: ``(label, variant, Traces)`` per cell, table order."""
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in task)
-    return [f(task, entries, out_dir / f"fig{n}_{safe}.png") for n, f in ((3, fig3), (4, fig4), (5, fig5))]
+    names = figure_names(task)
+    return [f(task, entries, out_dir / name) for (_, f), name in zip(FIGURES, names, strict=True)]
