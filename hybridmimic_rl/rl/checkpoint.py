@@ -53,6 +53,21 @@ def atomic_torch_save(obj: Any, path: str | Path) -> Path:
     return path
 
 
+def remove_partial_checkpoints(folder: str | Path) -> list[Path]:
+    """Delete the ``model_*.pt.tmp`` files in ``folder``: what :func:`atomic_torch_save` leaves when
+    its process is killed mid-write (the complete file only ever appears by ``os.replace``).
+    Returns the removed paths; a missing folder has none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for tmp in sorted(folder.glob("model_*.pt.tmp")):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 def make_infos(task_id: str, variant: str, env_cfg: dict, agent_cfg: dict, **extra: Any) -> dict:
     return {
         "format": CKPT_FORMAT,

@@ -18,9 +18,14 @@ only applied where the user did not set that key.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import re
+import sys
 import time
 import typing
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -237,19 +242,23 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
         log_dir = make_log_dir(setup)
     if not info.is_main:
         log_dir = None
+    folders = (log_dir, Path(opts.resume).parent if opts.resume else None)  # this run's, the resumed run's
+    for folder in sorted({Path(f).resolve() for f in folders if f}):
+        _clean_partial_checkpoints(folder)
     env = make_env(env_cfg)
-    runner = HybridRunner(
-        env,
-        train_cfg,
-        str(log_dir) if log_dir else None,
-        device,
-        task_id=opts.task,
-        variant=variant,
-        env_cfg=env_plain,
-        dist_backend=opts.dist_backend,
-        print_block=opts.print_block,
-        ext_modules=setup.ext_modules,
-    )
+    with obs_sets_block_hidden(not opts.print_block):
+        runner = HybridRunner(
+            env,
+            train_cfg,
+            str(log_dir) if log_dir else None,
+            device,
+            task_id=opts.task,
+            variant=variant,
+            env_cfg=env_plain,
+            dist_backend=opts.dist_backend,
+            print_block=opts.print_block,
+            ext_modules=setup.ext_modules,
+        )
     if opts.resume:
         runner.load(opts.resume)
         print(
@@ -271,6 +280,39 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     if hasattr(env, "close"):
         env.close()
     return runner
+
+
+OBS_SETS_BLOCK = re.compile(r"-{80}\nResolved observation sets: \n(?:\t .*\n)*-{80}\n")
+
+
+@contextlib.contextmanager
+def obs_sets_block_hidden(hide: bool = True) -> Iterator[None]:
+    """Keep rsl-rl's "Resolved observation sets" block (printed while the runner is built) out of
+    the progress display; every other line printed meanwhile is passed on, and on an error
+    everything is (``print_block=true`` shows the block)."""
+    if not hide:
+        yield
+        return
+    buf = io.StringIO()
+    ok = False
+    try:
+        with contextlib.redirect_stdout(buf):
+            yield
+        ok = True
+    finally:
+        text = buf.getvalue()
+        sys.stdout.write(OBS_SETS_BLOCK.sub("", text) if ok else text)
+        sys.stdout.flush()
+
+
+def _clean_partial_checkpoints(folder: Path) -> None:
+    """Remove the ``model_<N>.pt.tmp`` files a killed run left in ``folder`` (a checkpoint write
+    is a ``.tmp`` file moved onto ``model_<N>.pt`` when complete: a ``.tmp`` is never a
+    checkpoint), saying so."""
+    from hybridmimic_rl.rl.checkpoint import remove_partial_checkpoints
+
+    for path in remove_partial_checkpoints(folder):
+        print(f"[train] removed {path}: a partial checkpoint write of a run killed while saving")
 
 
 def make_env(env_cfg: Any):
