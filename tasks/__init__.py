@@ -49,7 +49,10 @@ from .registry import (
     task_spec,
 )
 
-register_library()
+# isort: split
+from .registry import register_library_at_import  # `python -m tasks`: a bad folder is one line
+
+register_library_at_import()
 
 __all__ = [
     "AGENT_CFG_KEY",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -235,3 +236,18 @@ def make(task_id: str, clip: Any = None, **env_overrides: Any) -> Any:
     (``motion=`` a clip name or file, ``num_envs=1``, ``backend="mjc"``, dotted field paths)."""
     task_spec(task_id)
     return gym.make(task_id, clip=clip, **env_overrides)
+
+
+def register_library_at_import() -> list[str]:
+    """What ``import tasks`` runs: :func:`register_library`. ``python -m tasks`` imports this
+    package before ``tasks/__main__.py`` runs (Python sets ``sys.argv[0]`` to ``"-m"`` while it
+    locates the module): a registration error there (a bad ``$HYBRIDMIMIC_CLIPS`` folder) is one
+    line on stderr and exit code 2, as every other error of that command; any other import raises."""
+    try:
+        return register_library()
+    except TaskRegistrationError as e:
+        if sys.argv[:1] != ["-m"]:
+            raise
+        print(f"python -m tasks: error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
