@@ -1,5 +1,7 @@
-"""The project's bad-input table (issue 20): every bad input to a command line, one row per case,
-fed through the real CLI (a subprocess) of train.py, play.py, export.py and the motion tools.
+"""The project's bad-input table (issues 20, 26): every bad input to a command line, one row per
+case, fed through the real CLI (a subprocess) of train.py, play.py, export.py, the motion tools,
+the evaluation tools (``eval.sim2sim``, its ``--table``, ``eval.track``, ``scripts/plot_results.py``)
+and ``python -m tasks``.
 
 Every row must give: exit code 2, exactly one line on stderr naming the problem, no traceback,
 no ``weights_only=False`` advice, and nothing written (the test folder's file list is unchanged:
@@ -10,223 +12,69 @@ Below the table: faults during training (a NaN world, SIGKILL) and the run namin
 from __future__ import annotations
 
 import os
-import pickle
 import shutil
 import subprocess
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pytest
-import torch
-from support import tiny_args, train_tiny
-
-from robots.t1.constants import DEFAULT_QPOS
-
-ROOT = Path(__file__).resolve().parents[1]
-# a CMU running clip kept in the repository (83 frames; data/mocap/cmu/README.md), so the table
-# needs nothing outside the checkout
-RUN = ROOT / "data" / "mocap" / "cmu" / "38_03_excerpt.bvh"
-RETARGET, IMPORTER = ["-m", "hybridmimic_rl.motion.retarget"], ["-m", "hybridmimic_rl.motion.importers"]
-TRAIN, PLAY, EXPORT = [str(ROOT / "train.py")], [str(ROOT / "play.py")], [str(ROOT / "export.py")]
-
-
-@dataclass(frozen=True)
-class Ctx:
-    """What the rows build on: the sway clip and a tiny trained checkpoint (made once per module)."""
-
-    clip: Path
-    ckpt: Path
-
-
-Maker = Callable[[Path, Ctx], str]  # writes a (bad) input file into the test folder, returns its path
-Builder = Callable[[Path, Ctx], list[str]]  # the command line after ``python``
-
-
-def _in(tmp: Path, name: str) -> Path:
-    (tmp / "in").mkdir(exist_ok=True)
-    return tmp / "in" / name
-
-
-# ---------------------------------------------------------------- motion tool inputs
-
-
-def _bvh(tmp: Path, name: str, edit: Callable[[list[str]], list[str]]) -> Path:
-    out = _in(tmp, name)
-    out.write_text("\n".join(edit(RUN.read_text().splitlines())) + "\n")
-    return out
-
-
-def _shift_channel(lines: list[str], channel: int, delta: float) -> list[str]:
-    """Add ``delta`` to one root channel of every action frame (frame 0, the T-pose, kept)."""
-    k = next(i for i, line in enumerate(lines) if line.startswith("Frame Time:")) + 1
-    rows = [line.split() for line in lines[k + 1 :]]
-    return lines[: k + 1] + [" ".join([*v[:channel], f"{float(v[channel]) + delta:.4f}", *v[channel + 1 :]])
-                             for v in rows]  # fmt: skip
-
-
-def bvh(name: str, edit: Callable[[list[str]], list[str]]) -> Builder:
-    return lambda tmp, ctx: [str(_bvh(tmp, name, edit)), str(tmp / "out.npz")]
-
-
-def frame_time(value: str) -> Builder:
-    return bvh("ft.bvh", lambda ls: [f"Frame Time: {value}" if x.startswith("Frame Time") else x for x in ls])
-
-
-def retarget(*extra: str) -> Builder:
-    return lambda tmp, ctx: [str(RUN), str(tmp / "out.npz"), *extra]
-
-
-def text_file(name: str, text: str) -> Maker:
-    def make(tmp: Path, ctx: Ctx) -> str:
-        _in(tmp, name).write_text(text)
-        return str(tmp / "in" / name)
-
-    return make
-
-
-def empty_folder(tmp: Path, ctx: Ctx) -> list[str]:
-    (tmp / "in").mkdir(exist_ok=True)
-    return [str(tmp / "in"), str(tmp / "out")]
-
-
-def importer(*extra: str) -> Builder:
-    def build(tmp: Path, ctx: Ctx) -> list[str]:
-        q = np.tile(DEFAULT_QPOS, (5, 1))
-        rows = np.concatenate([q[:, :3], q[:, 4:7], q[:, 3:4], q[:, 7:]], axis=1)  # quaternion xyzw
-        np.savetxt(_in(tmp, "m.csv"), rows, delimiter=",", fmt="%.6f")
-        return [str(tmp / "in" / "m.csv"), str(tmp / "out.npz"), *extra]
-
-    return build
-
-
-def on_file(make: Maker) -> Builder:
-    return lambda tmp, ctx: [make(tmp, ctx), str(tmp / "out.npz")]
-
-
-# ---------------------------------------------------------------- clips and checkpoints
-
-
-def cut_clip(tmp: Path, ctx: Ctx) -> str:
-    _in(tmp, "cut.npz").write_bytes(ctx.clip.read_bytes()[:2000])
-    return str(tmp / "in" / "cut.npz")
-
-
-def edited_clip(field: str, edit: Callable[[np.ndarray], np.ndarray]) -> Maker:
-    def make(tmp: Path, ctx: Ctx) -> str:
-        data = dict(np.load(ctx.clip))
-        data[field] = edit(data[field].copy())
-        np.savez(_in(tmp, f"{field}.npz"), **data)
-        return str(tmp / "in" / f"{field}.npz")
-
-    return make
-
-
-def _nan_at(a: np.ndarray) -> np.ndarray:
-    a[5, 3] = np.nan
-    return a
-
-
-def missing(name: str) -> Maker:
-    return lambda tmp, ctx: str(tmp / name)
-
-
-def good_ckpt(tmp: Path, ctx: Ctx) -> str:
-    return str(shutil.copy(ctx.ckpt, _in(tmp, "model_2.pt")))  # outputs would land next to the copy
-
-
-def cut_ckpt(tmp: Path, ctx: Ctx) -> str:
-    _in(tmp, "cut.pt").write_bytes(ctx.ckpt.read_bytes()[:1000])
-    return str(tmp / "in" / "cut.pt")
-
-
-def foreign_ckpt(tmp: Path, ctx: Ctx) -> str:
-    torch.save({"model": torch.zeros(2)}, _in(tmp, "foreign.pt"))
-    return str(tmp / "in" / "foreign.pt")
-
-
-def mismatched_ckpt(tmp: Path, ctx: Ctx) -> str:
-    """Our checkpoint whose metadata names other hidden sizes than its weights have."""
-    ck = torch.load(ctx.ckpt, weights_only=True)
-    ck["infos"]["agent_cfg"]["actor"]["hidden_dims"] = [64, 64]
-    torch.save(ck, _in(tmp, "mismatch.pt"))
-    return str(tmp / "in" / "mismatch.pt")
-
-
-class _RunsCode:
-    """Unpickling this runs a shell command (writes a marker file into the test folder)."""
-
-    def __init__(self, marker: Path) -> None:
-        self.marker = marker
-
-    def __reduce__(self):
-        return os.system, (f"touch {self.marker}",)
-
-
-def crafted(legacy: bool) -> Maker:
-    """A checkpoint-looking file with a pickled object whose loading would execute code."""
-
-    def make(tmp: Path, ctx: Ctx) -> str:
-        path = _in(tmp, "crafted.pkl" if legacy else "crafted.pt")
-        obj = {"actor_state_dict": _RunsCode(tmp / "MARKER"), "iter": 1}
-        if legacy:
-            path.write_bytes(pickle.dumps(obj, protocol=2))
-        else:
-            torch.save(obj, path)
-        return str(path)
-
-    return make
-
-
-def train(clip: Maker | None = None, resume: Maker | None = None, **keys: str) -> Builder:
-    """train.py with the tiny config; ``keys``: more ``key=value`` (``__`` for ``.``), replacing."""
-
-    def build(tmp: Path, ctx: Ctx) -> list[str]:
-        args = dict(a.split("=", 1) for a in tiny_args(str(ctx.clip), tmp / "logs"))
-        if clip is not None:
-            args["env.command.motion"] = clip(tmp, ctx)
-        if resume is not None:
-            args["resume"] = resume(tmp, ctx)
-        args.update({k.replace("__", "."): v for k, v in keys.items()})
-        return [*TRAIN, *(f"{k}={v}" for k, v in args.items())]
-
-    return build
-
-
-def play(ckpt: Maker, *extra: str) -> Builder:
-    return lambda tmp, ctx: [*PLAY, "--checkpoint", ckpt(tmp, ctx), "--steps", "2", *extra]
-
-
-def play_motion(clip: Maker) -> Builder:
-    return lambda tmp, ctx: [*play(good_ckpt)(tmp, ctx), "--motion", clip(tmp, ctx)]
-
-
-def export(ckpt: Maker) -> Builder:
-    return lambda tmp, ctx: [*EXPORT, "--checkpoint", ckpt(tmp, ctx)]
-
-
-def ret(build: Builder) -> Builder:
-    """``python -m hybridmimic_rl.motion.retarget ...``"""
-    return lambda tmp, ctx: [*RETARGET, *build(tmp, ctx)]
-
-
-def imp(build: Builder) -> Builder:
-    """``python -m hybridmimic_rl.motion.importers ...``"""
-    return lambda tmp, ctx: [*IMPORTER, *build(tmp, ctx)]
-
+from bad_inputs import (
+    ABOVE_PHYSICS,
+    BEYONDMIMIC,
+    NOT_VARIANT,
+    OTHER_CLIP,
+    ROOT,
+    RTC_54,
+    TASKS,
+    Builder,
+    Ctx,
+    bvh,
+    copied_ckpt,
+    crafted,
+    cut_ckpt,
+    cut_clip,
+    edited_clip,
+    empty_folder,
+    export,
+    folder,
+    foreign_ckpt,
+    frame_time,
+    good_ckpt,
+    imp,
+    importer,
+    mismatched_ckpt,
+    missing,
+    nan_at,
+    on_file,
+    parent_of,
+    play,
+    play_motion,
+    plot,
+    ret,
+    retarget,
+    run_folder,
+    shift_channel,
+    sim2sim,
+    table,
+    text_file,
+    track,
+    train,
+    under,
+    with_env,
+)
+from support import train_tiny
 
 RATE = "must be a frame rate between 1 and 1000 Hz"
 NOT_OURS = "holds objects other than tensors and plain data"
 REFUSED = "it is not a checkpoint of this project and was not loaded"
 CRAFTED = f"{NOT_OURS} (posix.system): {REFUSED}"  # the pickled os.system is named, never called
+HZ = "--controller-hz must be a finite number"
 META = "actor weights have hidden layers [32, 32] but its own config (agent_cfg.actor.hidden_dims) says [64"
 # (case id, command line built in the test's folder, text the one stderr line must contain)
 CASES: list[tuple[str, Builder, str]] = [
     # issue item 1: train.py after option parsing
     ("train-clip-truncated", train(clip=cut_clip), "env.command.motion: /"),
-    ("train-clip-nan", train(clip=edited_clip("joint_pos", _nan_at)), "'joint_pos' has a non-finite value"),
+    ("train-clip-nan", train(clip=edited_clip("joint_pos", nan_at)), "'joint_pos' has a non-finite value"),
     ("train-clip-fps-zero", train(clip=edited_clip("fps", lambda a: a * 0)), "'fps' must be one finite"),
     ("train-clip-missing", train(clip=missing("none.npz")), "none.npz' is neither a built-in motion"),
     ("train-clip-bad-csv", train(clip=text_file("m.csv", "a,b\n1,2\n")), "line 1 has 2 columns, expected 30"),
@@ -279,9 +127,9 @@ CASES: list[tuple[str, Builder, str]] = [
      "notes.bvh:1: expected 'HIERARCHY'"),
     ("retarget-missing-joint", ret(bvh("no_toe.bvh", lambda ls: [x.replace("LeftToeB", "T") for x in ls])),
      "skeleton lacks joint(s) 'LeftToeBase'"),
-    ("retarget-off-ground", ret(bvh("air.bvh", lambda ls: _shift_channel(ls, 1, 200.0))),  # Yposition +11 m
+    ("retarget-off-ground", ret(bvh("air.bvh", lambda ls: shift_channel(ls, 1, 200.0))),  # Yposition +11 m
      "actor off the ground"),
-    ("retarget-upside-down", ret(bvh("flip.bvh", lambda ls: _shift_channel(ls, 3, 180.0))),  # Y up -> down
+    ("retarget-upside-down", ret(bvh("flip.bvh", lambda ls: shift_channel(ls, 3, 180.0))),  # Y up -> down
      "actor upside down"),
     ("retarget-frame-time-tiny", ret(frame_time("1e-9")), "Frame Time 1e-09 s is 1e+09 fps"),
     ("retarget-frame-time-huge", ret(frame_time("1000")), "Frame Time 1000 s is 0.001 fps"),
@@ -295,6 +143,67 @@ CASES: list[tuple[str, Builder, str]] = [
     ("import-contact-height-nan", imp(importer("--contact-height", "nan")), "argument --contact-height"),
     ("import-missing-file", imp(on_file(missing("none.csv"))), "motion file not found"),
     ("import-truncated-npz", imp(on_file(cut_clip)), "not a readable npz file"),
+    # issue 26: the evaluation tools, every check before a rollout
+    ("sim2sim-weights-not-variant", sim2sim(ckpt=RTC_54), NOT_VARIANT),
+    ("sim2sim-weights-not-metadata", sim2sim(ckpt=mismatched_ckpt), META),
+    ("sim2sim-checkpoint-truncated", sim2sim(ckpt=cut_ckpt), "cut.pt cannot be read"),
+    ("sim2sim-checkpoint-missing", sim2sim(ckpt=missing("none.pt")), "checkpoint not found"),
+    ("sim2sim-crafted-pickle", sim2sim(ckpt=crafted(False)), CRAFTED),
+    ("sim2sim-out-is-a-folder", sim2sim("--out", folder("res")), "res: is a folder; give a file name"),
+    ("sim2sim-out-under-a-file", sim2sim("--out", under(text_file("f", "x"), "r.json")), "f is a file, not"),
+    ("sim2sim-export-dir-is-a-file", sim2sim("--export-dir", text_file("e", "x")), "e: is a file, not a"),
+    ("sim2sim-out-dir-without-table", sim2sim("--out-dir", "x"), "--out-dir is for --table"),
+    ("sim2sim-seed-negative", sim2sim("--seed", "-1"), "--seed must be an int >= 0 (numpy seeds), got -1"),
+    ("sim2sim-friction-inf", sim2sim("--friction", "1", "inf"), "--friction LO HI must be finite with 0 <"),
+    ("sim2sim-friction-without-base", sim2sim("--shift", "engine", "--friction", "0.5", "1"),
+     "--friction sets a range of the base shift, which this evaluation does not run (shifts: engine)"),
+    ("sim2sim-mass-scale-one", sim2sim("--mass-scale", "1"), "--mass-scale must be in [0, 1)"),
+    ("sim2sim-controller-hz-nan", sim2sim("--controller-hz", "nan"), f"{HZ} > 0, got nan"),
+    ("sim2sim-controller-hz-above-physics", sim2sim("--controller-hz", "600"), f"{ABOVE_PHYSICS} 500 Hz"),
+    ("sim2sim-controller-hz-above-engine-physics", sim2sim("--shift", "engine", "--controller-hz", "1500"),
+     f"{ABOVE_PHYSICS} 1000 Hz"),
+    ("sim2sim-controller-hz-beyondmimic", sim2sim("--controller-hz", "350", ckpt=BEYONDMIMIC),
+     "--controller-hz set the centroidal controller, but "),
+    ("sim2sim-steps-past-clip", sim2sim("--steps", "1000"), "--steps 1000 runs past the clip (148 policy"),
+    ("sim2sim-steps-zero", sim2sim("--steps", "0"), "--steps must be an int >= 1, got 0"),
+    ("sim2sim-runs-zero", sim2sim("--runs", "0"), "--runs must be an int >= 1, got 0"),
+    ("sim2sim-motion-truncated", sim2sim("--motion", cut_clip), "cannot be loaded"),
+    ("sim2sim-motion-other-clip", sim2sim("--motion", OTHER_CLIP), "clip mismatch: --motion"),
+    ("sim2sim-device-gpu", sim2sim("--device", "gpu"), "--device='gpu': expected 'cpu', 'cuda'"),
+    ("sim2sim-import-missing", sim2sim("--import", "no_such_tasks_module"), "cannot import 'no_such_tasks"),
+    ("sim2sim-clip-folder-missing", with_env(sim2sim(), HYBRIDMIMIC_CLIPS="/no/such/clips"),
+     "$HYBRIDMIMIC_CLIPS: clip folder '/no/such/clips' is not a directory"),
+    ("table-duplicate-cell", table("--out-dir", "t", ckpts=(good_ckpt, copied_ckpt("again.pt"))),
+     "are both task 'sway' x variant 'hybrid'"),
+    ("table-without-out-dir", table(), "--table needs --out-dir"),
+    ("table-out-dir-is-a-file", table("--out-dir", text_file("t", "x")), "t: is a file, not a folder"),
+    ("table-figure-is-a-folder", table("--out-dir", parent_of(folder("t/fig5_sway.png"))),
+     "fig5_sway.png exists and is not a file"),
+    ("table-weights-not-variant", table("--out-dir", "t", ckpts=(good_ckpt, RTC_54)), NOT_VARIANT),
+    ("track-weights-not-variant", track(ckpt=RTC_54), NOT_VARIANT),
+    ("track-checkpoint-truncated", track(ckpt=cut_ckpt), "cut.pt cannot be read"),
+    ("track-episodes-zero", track("--episodes", "0"), "--episodes must be an int >= 1, got 0"),
+    ("track-episodes-text", track("--episodes", "all"), "argument --episodes: invalid int value: 'all'"),
+    ("track-out-is-a-folder", track("--out", folder("res")), "res: is a folder; give a file name"),
+    ("track-env-unknown-field", track("--env", "terminations.anchor_heigth=1"), "anchor_heigth"),
+    ("plot-nothing", plot(), "give run folders and/or --track reports"),
+    ("plot-run-missing", plot(missing("none")), "run.json not found"),
+    ("plot-run-json-broken", plot(run_folder(run_json="{oops")), "run.json / metrics.csv cannot be read"),
+    ("plot-metrics-text", plot(run_folder(cell="fast")), "could not convert string to float: 'fast'"),
+    ("plot-metrics-no-x-columns", plot(run_folder(header=("iteration", "falls_per_1k_steps"))),
+     "lacks the columns ['chunk', 'env_steps', 'wall_s']"),
+    ("plot-smooth-zero", plot(run_folder(), "--smooth", "0"), "--smooth must be an int >= 1, got 0"),
+    ("plot-smooth-past-run", plot(run_folder(), "--smooth", "50"), "the longest run has 6 iterations"),
+    ("plot-time-to-bad", plot(run_folder(), "--time-to", "falls<<2"), "expected COLUMN>VALUE or COLUMN<"),
+    ("plot-time-to-inf", plot(run_folder(), "--time-to", "falls_per_1k_steps<1e999"), "with a finite number"),
+    ("plot-time-to-unknown", plot(run_folder(), "--time-to", "nope>1"), "no run has column 'nope'"),
+    ("plot-out-is-a-file", plot(run_folder(), "--out", text_file("o", "x")), "o: is a file, not a folder"),
+    ("plot-png-is-a-folder", plot(run_folder(), "--out", parent_of(folder("o/curves_wall.png"))),
+     "curves_wall.png exists and is not a file"),
+    ("plot-track-not-a-report", plot("--track", text_file("r.json", "[]")), "not a track report"),
+    ("tasks-clip-folder-missing", with_env(lambda tmp, ctx: TASKS, HYBRIDMIMIC_CLIPS="/no/such/clips"),
+     "python -m tasks: error: $HYBRIDMIMIC_CLIPS: clip folder '/no/such/clips' is not a directory"),
+    ("tasks-import-missing", lambda tmp, ctx: [*TASKS, "--import", "no_such_tasks_module"], "cannot import"),
 ]
 
 
@@ -315,10 +224,11 @@ def cli_env() -> dict[str, str]:
 
 @pytest.mark.parametrize(("build", "expected"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, ctx, build, expected):
-    args = build(tmp_path, ctx)
+    built = build(tmp_path, ctx)
+    args, env = built if isinstance(built, tuple) else (built, {})
     before = _listing(tmp_path)
-    r = subprocess.run([sys.executable, *args], cwd=tmp_path, env=cli_env(), capture_output=True, text=True,
-                       timeout=300)  # fmt: skip
+    r = subprocess.run([sys.executable, *args], cwd=tmp_path, env={**cli_env(), **env}, capture_output=True,
+                       text=True, timeout=300)  # fmt: skip
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2, (r.returncode, r.stdout[-2000:], r.stderr)
     assert len(lines) == 1 and "Traceback" not in r.stderr + r.stdout, r.stderr
@@ -342,3 +252,36 @@ def test_a_failed_export_write_leaves_no_half_made_folder(tmp_path, ctx, monkeyp
     with pytest.raises(OSError, match="disk full"):
         X.export_checkpoint(ckpt, tmp_path / "a" / "b")
     assert _listing(tmp_path) == before
+
+
+def test_a_partial_checkpoint_write_is_removed_on_the_next_start_and_resume(tmp_path, ctx, capsys):
+    """A run killed inside a checkpoint write leaves ``model_<N>.pt.tmp`` (the complete file only
+    appears by ``os.replace``). The next training start in that folder and a resume from a
+    checkpoint of that folder remove it, one line each naming it; complete checkpoints stay.
+    rsl-rl's "Resolved observation sets" block stays out of the progress display."""
+    from support import tiny_args
+
+    from hybridmimic_rl.rl.train_cli import build_setup, run_training
+
+    old = tmp_path / "old_run"
+    old.mkdir()
+    ckpt = Path(shutil.copy(ctx.ckpt, old / "model_2.pt"))
+    (old / "model_3.pt.tmp").write_bytes(ctx.ckpt.read_bytes()[:5000])  # the killed write
+    setup = build_setup(tiny_args(str(ctx.clip), tmp_path / "logs", iters=1, extra=(f"resume={ckpt}",)),
+                        cuda=False)  # fmt: skip
+    run_training(setup, log_dir=tmp_path / "resumed")
+    out = capsys.readouterr().out
+    assert sorted(p.name for p in old.iterdir()) == ["model_2.pt"]
+    assert out.count("[train] removed") == 1 and f"removed {old / 'model_3.pt.tmp'}: a partial" in out
+    assert "Resolved observation sets" not in out and "[train] it     3/3" in out
+    reused = tmp_path / "resumed"  # a start in a run folder that holds a partial write
+    (reused / "model_9.pt.tmp").write_bytes(b"half")
+    setup = build_setup(tiny_args(str(ctx.clip), tmp_path / "logs", iters=1), cuda=False)
+    run_training(setup, log_dir=reused)
+    out = capsys.readouterr().out
+    assert not (reused / "model_9.pt.tmp").exists() and f"removed {reused / 'model_9.pt.tmp'}" in out
+    assert (reused / "model_3.pt").is_file() and (reused / "model_1.pt").is_file()
+    setup = build_setup(tiny_args(str(ctx.clip), tmp_path / "logs", iters=1, extra=("print_block=true",)),
+                        cuda=False)  # fmt: skip
+    run_training(setup, log_dir=tmp_path / "verbose")
+    assert "Resolved observation sets" in capsys.readouterr().out  # print_block: rsl-rl's own output

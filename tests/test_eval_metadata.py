@@ -119,3 +119,35 @@ def test_actor_sizes_other_than_the_variants_are_refused(hybrid_ckpt):
     wrong["infos"]["env_cfg"]["observations"]["history"] = 3  # 392 inputs are 4 frames of 98
     with pytest.raises(CheckpointError, match="reads 392 observations, its variant 'hybrid' has 3 frames"):
         deploy_metadata(wrong)
+
+
+def test_the_onnx_exporters_chatter_stays_out_and_its_errors_do_not(tiny_checkpoint, tmp_path):
+    """``export.py`` prints its two result lines only (no torchvision notes, no ``[torch.onnx]``
+    progress, no pytree deprecation warning); an export that fails shows what the exporter said."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {"PYTHONPATH": str(root), "CUDA_VISIBLE_DEVICES": "", "PATH": "/usr/bin:/bin"}
+    cmd = [sys.executable, str(root / "export.py"), "--checkpoint", str(tiny_checkpoint)]
+    cmd += ["--out", str(tmp_path)]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout.splitlines()
+    assert r.stderr == "" and len(out) == 2 and out[0].startswith("exported "), r.stdout + r.stderr
+    fail = (
+        "import logging, sys, torch\n"
+        "from hybridmimic_rl.rl import export as X\n"
+        "def broken(*a, **k):\n"
+        "    log = logging.getLogger('torch.onnx._internal.exporter._registration')\n"
+        "    log.warning('torchvision is not installed')\n"
+        "    print('[torch.onnx] Run decompositions...')\n"
+        "    raise RuntimeError('the exporter broke')\n"
+        "torch.onnx.export = broken\n"
+        f"X.export_checkpoint({str(tiny_checkpoint)!r}, {str(tmp_path / 'f')!r})\n"
+    )
+    r = subprocess.run([sys.executable, "-c", fail], env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and "RuntimeError: the exporter broke" in r.stderr
+    assert "[torch.onnx] Run decompositions..." in r.stderr and "torchvision is not installed" in r.stderr
+    assert not (tmp_path / "f").exists()  # the failed export left no folder

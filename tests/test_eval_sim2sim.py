@@ -181,3 +181,16 @@ def test_bad_shift_options_exit_2_naming_the_value(trained, capsys, argv, messag
     assert S.main(["--checkpoint", str(ck), *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("sim2sim: error: ") and message in err and err.count("\n") == 1
+
+
+def test_a_failed_report_write_leaves_no_temporary_file(tmp_path):
+    """The JSON report goes to ``<path>.tmp`` then onto ``<path>``: when that fails (the path is a
+    folder) the temporary file is removed and the folder is untouched."""
+    from hybridmimic_rl.eval.report import atomic_write_json
+
+    (tmp_path / "res").mkdir()
+    with pytest.raises(IsADirectoryError):
+        atomic_write_json(tmp_path / "res", {"a": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res"] and not any((tmp_path / "res").iterdir())
+    atomic_write_json(tmp_path / "ok.json", {"a": 1})
+    assert json.loads((tmp_path / "ok.json").read_text()) == {"a": 1} and not (tmp_path / "ok.json.tmp").exists()

@@ -25,15 +25,17 @@ training wall time (and env steps) at which the column crosses the value; with `
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
+from hybridmimic_rl.eval.preflight import EvalParser, check_count, check_out_dir
+from hybridmimic_rl.rl.preflight import InputError, fail
 from hybridmimic_rl.rl.run_metrics import EventsError, read_csv
 
 MAIN_PANELS: tuple[tuple[str, str], ...] = (
@@ -56,21 +58,34 @@ X_AXES = {
 }
 
 
-class PlotError(ValueError):
+X_COLUMNS = ("chunk", "env_steps", "wall_s")  # every run's metrics.csv needs these to be plotted
+
+
+class PlotError(InputError):
     """A run folder, report or option that cannot be plotted; the message names it."""
 
 
 def load_run(run_dir: str | Path) -> dict:
-    """``{"label", "task", "variant", "metrics": {column: np.ndarray}}`` of a joined run folder."""
+    """``{"label", "task", "variant", "metrics": {column: np.ndarray}}`` of a joined run folder; a
+    folder without a readable run.json, or a metrics.csv without rows or without the x-axis columns
+    (:data:`X_COLUMNS`), is a :class:`PlotError`."""
     run_dir = Path(run_dir)
     meta_path = run_dir / "run.json"
     if not meta_path.is_file():
         raise PlotError(f"{meta_path} not found (join a chunk into {run_dir} first)")
-    meta = json.loads(meta_path.read_text())
     try:
+        meta = json.loads(meta_path.read_text())
+        if not isinstance(meta, dict):
+            raise ValueError(f"a JSON {type(meta).__name__}, not an object")
         cols = read_csv(run_dir / "metrics.csv")
     except EventsError as e:
-        raise PlotError(str(e)) from e
+        raise PlotError(str(e)) from None
+    except (OSError, ValueError) as e:  # not JSON, a cell that is not a number
+        raise PlotError(f"{run_dir}: run.json / metrics.csv cannot be read: {e}") from None
+    missing = [c for c in X_COLUMNS if c not in cols]
+    if missing or not cols.get("iteration", cols.get("chunk")):
+        what = f"lacks the columns {missing}" if missing else "has no rows"
+        raise PlotError(f"{run_dir / 'metrics.csv'} {what} (`python -m hybridmimic_rl.rl.chunks rebuild`)")
     return {
         "label": f"{meta.get('run', run_dir.name)} ({meta.get('task', '?')})",
         "task": meta.get("task"),
@@ -101,32 +116,35 @@ def time_to(x: np.ndarray, y: np.ndarray, threshold: float, above: bool = True) 
 
 
 def parse_condition(text: str) -> tuple[str, bool, float]:
-    """``"falls_per_1k_steps<2"`` -> ``("falls_per_1k_steps", False, 2.0)``."""
+    """``"falls_per_1k_steps<2"`` -> ``("falls_per_1k_steps", False, 2.0)``; the value must be a
+    finite number."""
     m = re.fullmatch(r"\s*([A-Za-z0-9_]+)\s*([<>])\s*([-+0-9.eE]+)\s*", text)
-    if not m:
-        raise PlotError(f"--time-to {text!r}: expected COLUMN>VALUE or COLUMN<VALUE")
-    return m.group(1), m.group(2) == ">", float(m.group(3))
+    try:
+        value = float(m.group(3)) if m else math.nan
+    except ValueError:
+        value = math.nan
+    if not m or not math.isfinite(value):
+        raise PlotError(f"--time-to {text!r}: expected COLUMN>VALUE or COLUMN<VALUE with a finite number")
+    return m.group(1), m.group(2) == ">", value
 
 
 def plot_panels(runs: list[dict], panels, x_axis: str, smooth: int, path: Path, title: str) -> Path | None:
-    """One subplot per column of ``panels`` that some run has, every run a line; None if no panel."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """One subplot per column of ``panels`` that some run has, every run a line, the runs' legend
+    below the panels (off the curves); None if no panel."""
     panels = [(c, t) for c, t in panels if any(c in r["metrics"] for r in runs)]
     if not panels:
         return None
     col_x, scale, xlabel = X_AXES[x_axis]
     ncol = 2 if len(panels) <= 4 else 3
     nrow = math.ceil(len(panels) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 3.6 * nrow), squeeze=False)
+    fig = Figure(figsize=(5.2 * ncol, 3.6 * nrow + 0.3 * len(runs)), layout="constrained")
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     for ax, (col, ttl) in zip(axes.flat, panels, strict=False):
-        for r in runs:
+        for k, r in enumerate(runs):
             if col in r["metrics"]:
                 m = r["metrics"]
-                (line,) = ax.plot(m[col_x] * scale, trailing_mean(m[col], smooth), label=r["label"], lw=1.2)
+                (line,) = ax.plot(m[col_x] * scale, trailing_mean(m[col], smooth), label=r["label"], lw=1.2,
+                                  color=f"C{k % 10}")  # fmt: skip
                 starts = np.flatnonzero(np.diff(m["chunk"]) != 0) + 1  # first row of chunks 2, 3, ...
                 for i in starts:
                     ax.axvline(m[col_x][i] * scale, color=line.get_color(), ls=":", lw=0.8, alpha=0.5)
@@ -135,12 +153,12 @@ def plot_panels(runs: list[dict], panels, x_axis: str, smooth: int, path: Path, 
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
-    axes.flat[0].legend(fontsize=8)
+    handles = [fig.axes[0].plot([], [], color=f"C{k % 10}", lw=1.2)[0] for k in range(len(runs))]
+    fig.legend(handles, [r["label"] for r in runs], loc="outside lower center", fontsize=8,
+               ncol=min(len(runs), 3))  # fmt: skip
     fig.suptitle(title + (f" (trailing mean over {smooth} iterations)" if smooth > 1 else ""))
-    fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -160,12 +178,10 @@ def load_track(paths: list[str]) -> dict[str, list[dict]]:
 
 
 def plot_success(groups: dict[str, list[dict]], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
+    """Success rate of the track reports against their checkpoints' training wall time, one pair
+    of lines per task (spread starts, phase 0); the legend right of the axes."""
+    fig = Figure(figsize=(8.5, 4.0), layout="constrained")
+    ax = fig.add_subplot()
     for task, reps in groups.items():
         wall = [r["train_wall_s"] / 60 for r in reps]
         ax.plot(wall, [r["success_rate"] for r in reps], "o-", label=f"{task}: spread starts")
@@ -176,11 +192,9 @@ def plot_success(groups: dict[str, list[dict]], path: Path) -> Path:
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -214,8 +228,64 @@ def time_to_lines(
     return lines
 
 
+@dataclass
+class PlotPlan:
+    """What :func:`main` plots and writes, every input checked (:func:`plan_plots`)."""
+
+    runs: list[dict]
+    hybrid: list[dict]  # the runs that log the HybridMimic terms
+    groups: dict[str, list[dict]]
+    out: Path
+    files: list[str]  # the PNGs it writes into out
+
+
+def output_names(runs: list[dict], hybrid: list[dict], groups: dict) -> list[str]:
+    """The PNG file names the plots of these runs and reports write."""
+    names = [f"curves_{x}.png" for x in X_AXES] if runs else []
+    names += [f"hybrid_terms_{x}.png" for x in X_AXES] if hybrid else []
+    return names + (["success_wall.png"] if groups else [])
+
+
+def plan_plots(run_dirs: list[str], track: list[str], out: str, smooth: int, time_to_: list[str]) -> PlotPlan:
+    """Check every input before a figure is drawn or written (:class:`PlotError`): something to
+    plot, every run folder and report readable, ``--smooth`` a count of iterations the longest
+    run has, every ``--time-to`` condition well-formed and on a column some run (or the reports)
+    has, and ``--out`` a folder that can take the PNGs."""
+    if not run_dirs and not track:
+        raise PlotError("give run folders and/or --track reports")
+    try:
+        check_count(smooth, "--smooth")
+    except InputError as e:
+        raise PlotError(str(e)) from None
+    runs = [load_run(d) for d in run_dirs]
+    groups = load_track(track)
+    longest = max((len(r["metrics"]["chunk"]) for r in runs), default=0)
+    if smooth > 1 and not runs:
+        raise PlotError(f"--smooth {smooth}: smooths the run folders' curves, and none is given")
+    if smooth > longest > 0:
+        raise PlotError(f"--smooth {smooth}: the longest run has {longest} iterations to average over")
+    for text in time_to_:
+        col, _, _ = parse_condition(text)
+        in_reports = any(all(col in rep for rep in reps) for reps in groups.values())
+        values = [rep.get(col) for reps in groups.values() for rep in reps]
+        numbers = all(v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values)
+        if in_reports and not numbers:
+            raise PlotError(f"--time-to {text!r}: the reports' {col!r} is not a number")
+        if not any(col in r["metrics"] for r in runs) and not in_reports:
+            raise PlotError(f"--time-to {text!r}: no run has column {col!r} (see metrics.csv's header)")
+    hybrid = [r for r in runs if any(c in r["metrics"] for c, _ in HYBRID_PANELS[:5])]
+    files = output_names(runs, hybrid, groups)
+    try:
+        folder = check_out_dir(out, "--out", files)
+    except InputError as e:
+        raise PlotError(str(e)) from None
+    return PlotPlan(runs, hybrid, groups, folder, files)
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python scripts/plot_results.py", description=__doc__.split("\n")[0])
+    """Parse and check everything (one line on stderr, exit code 2), then draw and write the PNGs."""
+    p = EvalParser(prog="python scripts/plot_results.py", error_prog="plot_results",
+                   description=__doc__.split("\n")[0])  # fmt: skip
     p.add_argument("run_dirs", nargs="*", help="joined run folders (runs/<run>/)")
     p.add_argument("--out", default="docs/img/results", help="folder of the PNGs")
     p.add_argument("--smooth", type=int, default=1, help="trailing mean over N iterations")
@@ -223,45 +293,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--track", nargs="+", default=[], metavar="REPORT", help="eval.track JSON reports")
     a = p.parse_args(argv)
     try:
-        if not a.run_dirs and not a.track:
-            raise PlotError("give run folders and/or --track reports")
-        if a.smooth < 1:
-            raise PlotError(f"--smooth must be >= 1, got {a.smooth}")
-        runs = [load_run(d) for d in a.run_dirs]
-        groups = load_track(a.track)
-        out = Path(a.out)
-        written = []
-        hybrid = [r for r in runs if any(c in r["metrics"] for c, _ in HYBRID_PANELS[:5])]
-        if runs:
-            for x in X_AXES:
-                written.append(
-                    plot_panels(runs, MAIN_PANELS, x, a.smooth, out / f"curves_{x}.png", "training")
-                )
-                written.append(
-                    plot_panels(
-                        hybrid,
-                        HYBRID_PANELS,
-                        x,
-                        a.smooth,
-                        out / f"hybrid_terms_{x}.png",
-                        "HybridMimic reward terms",
-                    )
-                )
-        if groups:
-            written.append(plot_success(groups, out / "success_wall.png"))
-        lines = time_to_lines(runs, groups, a.time_to, a.smooth)
+        plan = plan_plots(a.run_dirs, a.track, a.out, a.smooth, a.time_to)
     except PlotError as e:
-        print(f"plot_results: error: {e}", file=sys.stderr)
-        return 2
+        return fail("plot_results", e)
+    runs, out, written = plan.runs, plan.out, []
+    if runs:
+        for x in X_AXES:
+            written.append(plot_panels(runs, MAIN_PANELS, x, a.smooth, out / f"curves_{x}.png", "training"))
+            written.append(plot_panels(plan.hybrid, HYBRID_PANELS, x, a.smooth, out / f"hybrid_terms_{x}.png",
+                                       "HybridMimic reward terms"))  # fmt: skip
+    if plan.groups:
+        written.append(plot_success(plan.groups, out / "success_wall.png"))
     for w in written:
         if w is not None:
             print(f"[plot] wrote {w}")
-    if runs and not hybrid:
+    if runs and not plan.hybrid:
         print("[plot] no run logs the HybridMimic terms (BeyondMimic runs only): no hybrid_terms_*.png")
-    for line in lines:
+    for line in time_to_lines(runs, plan.groups, a.time_to, a.smooth):
         print(f"[time-to] {line}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,7 +1,11 @@
 """Tracking evaluation of a trained checkpoint in its own task: success rate, errors, time to a fall.
 
 ``python -m hybridmimic_rl.eval.track --checkpoint CKPT [--episodes 64] [--device cpu|cuda]
-[--backend mjc|warp] [--gpu CARD] [--env key=value ...] [--out docs/results/<task>.json]``
+[--backend mjc|warp] [--gpu CARD] [--env key=value ...] [--out docs/results/<task>.json]
+[--import MODULE]``
+
+Every input is checked before an env is built (:func:`plan_track`; the ``--out`` path too): a
+bad one is one line ``track: error: ...`` on stderr, exit code 2, nothing written.
 
 The checkpoint's training task (its env config as trained: actions, controller, observation
 history, clip, termination thresholds) with the early terminations ON and every randomisation
@@ -35,7 +39,6 @@ train_wall_s`` come from the checkpoint (``iter``, ``tot_timesteps``, ``tot_time
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import json
@@ -45,6 +48,9 @@ from pathlib import Path
 from typing import Any
 
 import torch
+
+from hybridmimic_rl.eval.preflight import EvalParser, check_count, check_out_file, check_policy_checkpoint
+from hybridmimic_rl.rl.preflight import InputError, check_device
 
 REPORT_FORMAT = "hybridmimic-track-1"
 REQUIRED_FIELDS = (
@@ -64,7 +70,7 @@ MACHINE_FIELDS = ("num_envs", "backend", "device", "backend_cfg", "cuda_graph", 
 CLIP_END_MARGIN_S = 1.0  # max_episode_s = clip duration + this: the clip's end always comes first
 
 
-class TrackError(ValueError):
+class TrackError(InputError):
     """Bad input (checkpoint, option, override); the message names it."""
 
 
@@ -211,36 +217,65 @@ def card_beside(ckpt_path: Path) -> str | None:
     return ", ".join(cards) or None
 
 
-def evaluate(
+@dataclasses.dataclass
+class TrackPlan:
+    """One checked tracking evaluation (:func:`plan_track`): nothing of it is built or written yet."""
+
+    ckpt_path: Path
+    ckpt: dict
+    env_cfg: Any
+    clip: Any
+    episodes: int
+    device: str
+    backend: str
+    gpu: str | None
+    env_overrides: list[str]
+
+
+def plan_track(
     ckpt_path: str | Path,
     episodes: int = 64,
     device: str | None = None,
     backend: str | None = None,
     gpu: str | None = None,
     env_overrides: list[str] | None = None,
-    log=print,
-) -> dict:
-    """Both sets of rollouts of a checkpoint; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
-    from hybridmimic_rl.envs.mimic_env import MimicEnv
+) -> TrackPlan:
+    """Check every input before an env is built (:class:`TrackError` names the first problem): the
+    episode count, the device and backend, the checkpoint (loads, its sizes fit its variant, its
+    task is known), the ``--env`` overrides on its task config, and its clip (loads, longer than
+    one policy step)."""
     from hybridmimic_rl.motion.library import load_motion
-    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
-    from hybridmimic_rl.rl.policy import load_policy
 
     ckpt_path = Path(ckpt_path)
-    if not isinstance(episodes, int) or episodes < 1:
-        raise TrackError(f"--episodes must be an int >= 1, got {episodes!r}")
-    device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-    backend = backend or ("warp" if device.startswith("cuda") else "mjc")
     try:
-        ckpt = load_checkpoint(ckpt_path)
-    except CheckpointError as e:
-        raise TrackError(str(e)) from e
-    infos = ckpt["infos"]
-    cfg = eval_env_cfg(ckpt, episodes, device, backend, list(env_overrides or []))
+        check_count(episodes, "--episodes")
+        device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        check_device(device, "--device")
+        if backend is not None and backend not in ("mjc", "warp"):
+            raise TrackError(f"--backend must be 'mjc' or 'warp', got {backend!r}")
+        backend = backend or ("warp" if device.startswith("cuda") else "mjc")
+        ckpt, _ = check_policy_checkpoint(ckpt_path)
+    except InputError as e:
+        raise TrackError(str(e)) from None
+    overrides = list(env_overrides or [])
+    cfg = eval_env_cfg(ckpt, episodes, device, backend, overrides)
     try:
         clip = load_motion(cfg.command.motion)
     except (OSError, ValueError, KeyError) as e:
         raise TrackError(f"motion clip {cfg.command.motion!r} of {ckpt_path} cannot be loaded: {e}") from e
+    dt = float(cfg.physics_dt) * int(cfg.decimation)
+    if float(clip.duration) < dt:
+        raise TrackError(f"clip {cfg.command.motion!r} ({clip.duration:.3f} s) is shorter than a policy step")
+    return TrackPlan(ckpt_path, ckpt, cfg, clip, episodes, device, backend, gpu, overrides)
+
+
+def run_track(plan: TrackPlan, log=print) -> dict:
+    """Both sets of rollouts of a checked plan; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
+    from hybridmimic_rl.envs.mimic_env import MimicEnv
+    from hybridmimic_rl.rl.policy import load_policy
+
+    ckpt, cfg, clip, episodes = plan.ckpt, plan.env_cfg, plan.clip, plan.episodes
+    infos = ckpt["infos"]
     duration = float(clip.duration)
     cfg.terminations.max_episode_s = duration + CLIP_END_MARGIN_S
     env = MimicEnv(cfg, clip=clip)
@@ -250,7 +285,7 @@ def evaluate(
         env.sampler = SpreadStarts(torch.zeros(episodes, device=env.device))
         log(
             f"[track] {infos['task_id']} iteration {ckpt['iter']}: {episodes} episodes per set, clip "
-            f"{duration:.2f} s, {backend} on {device}"
+            f"{duration:.2f} s, {plan.backend} on {plan.device}"
         )
         spread = rollout(env, act, spread_phases(duration, episodes), "spread starts", log)
         start = rollout(env, act, [0.0] * episodes, "from phase 0", log)
@@ -261,7 +296,7 @@ def evaluate(
     return {
         "format": REPORT_FORMAT,
         "task": infos["task_id"],
-        "gpu": gpu or card_beside(ckpt_path),
+        "gpu": plan.gpu or card_beside(plan.ckpt_path),
         "iterations": int(ckpt["iter"]),
         "env_steps": int(infos.get("tot_timesteps", 0)),
         "train_wall_s": float(infos.get("tot_time", 0.0)),
@@ -272,10 +307,10 @@ def evaluate(
         "anchor_ori_err_rad": spread["anchor_ori_err_rad"],
         "mean_time_to_fall_s": spread["mean_time_to_fall_s"],
         "episodes": episodes,
-        "device": device,
-        "backend": backend,
+        "device": plan.device,
+        "backend": plan.backend,
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "checkpoint": str(ckpt_path),
+        "checkpoint": str(plan.ckpt_path),
         "motion": cfg.command.motion,
         "clip_duration_s": duration,
         "policy_dt": env.dt,
@@ -284,11 +319,24 @@ def evaluate(
             "anchor_ori_gz": tc.anchor_ori.params["threshold"],
             "ee_height_m": tc.ee_height.params["threshold"],
         },
-        "env_overrides": list(env_overrides or []),
+        "env_overrides": plan.env_overrides,
         "physics_failures": failures,
         "spread": spread,
         "from_start": start,
     }
+
+
+def evaluate(
+    ckpt_path: str | Path,
+    episodes: int = 64,
+    device: str | None = None,
+    backend: str | None = None,
+    gpu: str | None = None,
+    env_overrides: list[str] | None = None,
+    log=print,
+) -> dict:
+    """:func:`plan_track` then :func:`run_track`: the report of both sets of rollouts."""
+    return run_track(plan_track(ckpt_path, episodes, device, backend, gpu, env_overrides), log)
 
 
 def write_report(path: str | Path, report: dict) -> Path:
@@ -301,31 +349,36 @@ def write_report(path: str | Path, report: dict) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m hybridmimic_rl.eval.track", description=__doc__.split("\n")[0]
-    )
+    """Parse, check every input (one line on stderr, exit code 2), then run and write the report."""
+    p = EvalParser(prog="python -m hybridmimic_rl.eval.track", error_prog="track",
+                   description=__doc__.split("\n")[0])  # fmt: skip
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--episodes", type=int, default=64, help="episodes per set = envs of the batch")
     p.add_argument("--device", default=None, help="default: cuda if available, else cpu")
     p.add_argument("--backend", default=None, choices=["mjc", "warp"], help="default: warp on cuda, else mjc")
-    p.add_argument(
-        "--gpu", default=None, help="the card it was trained on (default: from chunk.json/run.json)"
-    )
-    p.add_argument(
-        "--env",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="MimicEnvCfg field override (repeatable), e.g. terminations.anchor_height.params.threshold=0.1",
-    )
+    p.add_argument("--gpu", default=None, help="the card it was trained on (default: chunk.json/run.json's)")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="MimicEnvCfg field override (repeatable), e.g. "
+                        "terminations.anchor_height.params.threshold=0.1")  # fmt: skip
     p.add_argument("--out", default=None, help="JSON report (default: <checkpoint dir>/track_<task>.json)")
+    p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
+                   help="import a module that registers its own tasks first (repeatable)")  # fmt: skip
     a = p.parse_args(argv)
+    from hybridmimic_rl.rl.preflight import fail
+
     try:
-        report = evaluate(a.checkpoint, a.episodes, a.device, a.backend, a.gpu, a.env)
-    except TrackError as e:
-        print(f"track: error: {e}", file=sys.stderr)
-        return 2
-    out = Path(a.out) if a.out else Path(a.checkpoint).parent / f"track_{report['task']}.json"
+        import tasks  # a bad $HYBRIDMIMIC_CLIPS folder or --import module: one line
+
+        tasks.import_modules(a.imports)
+    except ValueError as e:  # TaskRegistrationError
+        return fail("track", e)
+    try:
+        plan = plan_track(a.checkpoint, a.episodes, a.device, a.backend, a.gpu, a.env)
+        task = plan.ckpt["infos"]["task_id"]
+        out = check_out_file(a.out or Path(a.checkpoint).parent / f"track_{task}.json", "--out")
+    except InputError as e:  # TrackError is one
+        return fail("track", e)
+    report = run_track(plan)
     write_report(out, report)
     print(
         f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "
