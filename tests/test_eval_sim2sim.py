@@ -193,4 +193,5 @@ def test_a_failed_report_write_leaves_no_temporary_file(tmp_path):
         atomic_write_json(tmp_path / "res", {"a": 1})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"] and not any((tmp_path / "res").iterdir())
     atomic_write_json(tmp_path / "ok.json", {"a": 1})
-    assert json.loads((tmp_path / "ok.json").read_text()) == {"a": 1} and not (tmp_path / "ok.json.tmp").exists()
+    assert json.loads((tmp_path / "ok.json").read_text()) == {"a": 1}
+    assert not (tmp_path / "ok.json.tmp").exists()
