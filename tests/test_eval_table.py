@@ -122,3 +122,49 @@ def test_table_rejects_a_duplicate_cell_and_a_missing_out_dir(two_checkpoints, c
     assert S.main(["--table", cks[0]]) == 2
     assert "--table needs --out-dir" in capsys.readouterr().err
     assert not (d / "dup").exists()  # nothing ran
+
+
+def fake_traces(T: int = 200, dt: float = 0.002):
+    """Traces of a made-up deploy run: feet alternating in contact every 0.1 s, torques as sines."""
+    import numpy as np
+
+    from hybridmimic_rl.eval.deploy import DeployResult
+    from hybridmimic_rl.eval.metrics import BaseTrajectory
+    from hybridmimic_rl.eval.sim2sim_eval import Traces
+
+    t = dt * np.arange(T)
+    contact = np.stack([(t // 0.1) % 2 == 0, (t // 0.1) % 2 == 1], axis=1).astype(float)
+    base = BaseTrajectory(np.c_[0.1 * t, 0 * t, 0.65 + 0 * t], np.tile([1.0, 0, 0, 0], (T, 1)),
+                          np.zeros((T, 3)), np.zeros((T, 3)))  # fmt: skip
+    sines = np.sin(np.outer(t, np.arange(1, 24)))
+    phys = {"time": t, "w": 2 * contact - 1, "ref_contact": contact, "grf_z": 300 * contact,
+            "F_star": np.zeros((T, 2, 6)), "tau": 20 * sines, "u_ff": 10 * sines,
+            "u_ref": 5 * sines}  # fmt: skip
+    deploy = DeployResult(time=t, base=base, ref_base=base, physics=phys)
+    return Traces(t, base, base, deploy)
+
+
+def test_figures_draw_u_ref_only_where_the_policy_outputs_it_and_legends_off_the_axes():
+    """Fig. 5: no u_ref line for FCS-RTC (its policy has none) nor BeyondMimic, one for HybridMimic
+    and +FCS; every legend of Figs. 3-5 lies right of its axes (drawn: their boxes do not overlap)."""
+    from hybridmimic_rl.eval import figures as F
+
+    tr = fake_traces()
+    entries = [(T.VARIANT_LABELS[v], v, tr) for v in T.VARIANT_ORDER]
+    fig = F.fig5_figure("sway", entries)
+    rows = [fig.axes[2 * i : 2 * i + 2] for i in range(len(entries))]
+    for (_, variant, _), row in zip(entries, rows, strict=True):
+        for ax in row:
+            labels = [line.get_label() for line in ax.get_lines()]
+            assert ("u_ref" in labels) == (variant in ("hybrid", "hybrid_fcs")), (variant, labels)
+            assert ("u_FF" in labels) == (variant != "beyondmimic")
+    for make in (F.fig3_figure, F.fig4_figure, F.fig5_figure):
+        fig = make("sway", entries)
+        fig.canvas.draw()
+        legends = [(ax, ax.get_legend()) for ax in fig.axes if ax.get_legend() is not None]
+        assert legends
+        for ax, legend in legends:
+            box, frame = legend.get_window_extent(), ax.get_window_extent()
+            assert box.x0 >= frame.x1, (make.__name__, box, frame)  # right of the axes: off the curves
+    ax = F.fig4_figure("sway", entries).axes[1]  # HybridMimic+FCS: shaded by its fixed schedule
+    assert any("FCS schedule" in text.get_text() for text in ax.get_legend().get_texts())

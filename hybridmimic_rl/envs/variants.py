@@ -10,9 +10,13 @@ variant                hybrid  learned w       reference-torque cost   task suff
 =====================  ======  ==============  ======================  ====================
 
 ``hybrid``: the centroidal controller adds ``u_FF`` to the PD torque (eq. 5) and the policy also
-outputs ``u_ref`` and ``xdot_cmd``; ``learned_contact``: the contact state ``w`` is an action
-(else the fixed contact schedule, FCS, from the reference's contact labels);
-``reference_torque_cost``: the ``||u_ref + J_a F||_W`` term of eq. 11 (removed by "-RTC").
+outputs ``xdot_cmd`` (and ``u_ref`` with the reference-torque cost); ``learned_contact``: the
+contact state ``w`` is an action (else the fixed contact schedule, FCS, computed from the
+reference motion: a foot is in contact where its reference height is below
+``ControllerCfg.fcs_contact_height``, 0.007 m as in the paper's Fig. 4 caption, see
+``motion.clip.contact_schedule``; not the clip's stored ``contact`` labels);
+``reference_torque_cost``: the ``||u_ref + J_a F||_W`` term of eq. 11 (removed by "-RTC", and with
+it the ``u_ref`` action, which acts only through that term: FCS-RTC has 23 + 6 = 29 actions).
 Configs and checkpoints store the ``name``; :func:`get_variant` turns it into this value.
 """
 
@@ -31,7 +35,7 @@ class Variant:
 
     @property
     def fixed_contact_schedule(self) -> bool:
-        """FCS: a hybrid variant whose contact state comes from the reference's labels."""
+        """FCS: a hybrid variant whose contact state comes from the reference motion's foot height."""
         return self.hybrid and not self.learned_contact
 
 

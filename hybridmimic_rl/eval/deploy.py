@@ -111,7 +111,8 @@ class DeployResult:
     # per physics step s (record_physics): "time" s*dt, "qpos"/"qvel" the state the step starts
     # from (after a push), "q_cmd"/"u_ref"/"w"/"xdot_cmd" the command in effect, "u_ff", "F_star", "u" (ctrl),
     # "tau" (applied joint torque qfrc_actuator[6:], motor strength included), "grf_z" (2,) MuJoCo
-    # vertical floor force per foot, "ref_contact" (2,) the clip's contact labels
+    # vertical floor force per foot, "ref_contact" (2,) the reference contact the loop uses (FCS
+    # variants: their fixed schedule, the reference foot height; the others: the clip's labels)
     physics: dict[str, np.ndarray] = field(default_factory=dict)
 
 

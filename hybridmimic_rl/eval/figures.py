@@ -82,6 +82,12 @@ def outside_legend(ax, fontsize: float = 8) -> None:
 
 
 def fig3(task: str, entries: list, path: Path) -> Path:
+    """Fig. 3 of one task written to ``path`` (:func:`fig3_figure`)."""
+    fig3_figure(task, entries).savefig(path, dpi=120)
+    return path
+
+
+def fig3_figure(task: str, entries: list) -> Figure:
     fig = Figure(figsize=(10, 4.5), layout="constrained")
     ax = fig.add_subplot()
     tr0 = entries[0][2]
@@ -105,11 +111,16 @@ def fig3(task: str, entries: list, path: Path) -> Path:
         title=f"Fig. 3: base trajectory along the direction of travel — {task}\n{what}",
     )
     outside_legend(ax)
-    fig.savefig(path, dpi=120)
-    return path
+    return fig
 
 
 def fig4(task: str, entries: list, path: Path) -> Path:
+    """Fig. 4 of one task written to ``path`` (:func:`fig4_figure`)."""
+    fig4_figure(task, entries).savefig(path, dpi=120)
+    return path
+
+
+def fig4_figure(task: str, entries: list) -> Figure:
     fig = Figure(figsize=(10, 2.6 * len(entries)), layout="constrained")
     axes = fig.subplots(len(entries), 1, squeeze=False)[:, 0]
     for ax, (label, variant, tr) in zip(axes, entries, strict=True):
@@ -127,11 +138,16 @@ def fig4(task: str, entries: list, path: Path) -> Path:
         outside_legend(ax)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"Fig. 4: left-foot vertical ground reaction force — {task}")
-    fig.savefig(path, dpi=120)
-    return path
+    return fig
 
 
 def fig5(task: str, entries: list, path: Path) -> Path:
+    """Fig. 5 of one task written to ``path`` (:func:`fig5_figure`)."""
+    fig5_figure(task, entries).savefig(path, dpi=120)
+    return path
+
+
+def fig5_figure(task: str, entries: list) -> Figure:
     fig = Figure(figsize=(13, 2.6 * len(entries)), layout="constrained")
     axes = fig.subplots(len(entries), 2, squeeze=False)
     for row, (label, variant, tr) in zip(axes, entries, strict=True):
@@ -155,8 +171,7 @@ def fig5(task: str, entries: list, path: Path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle(f"Fig. 5: knee-pitch torques (applied, u_FF; u_ref where the policy outputs it) — {task}")
-    fig.savefig(path, dpi=120)
-    return path
+    return fig
 
 
 FIGURES = ((3, fig3), (4, fig4), (5, fig5))
