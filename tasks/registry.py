@@ -1,5 +1,9 @@
 """The registry behind :mod:`tasks` (see its docstring): the tasks live in gymnasium's registry.
 
+It stands alone: the entry point :class:`tasks.gym_env.MimicGymEnv` is named by its import path
+(:data:`ENTRY_POINT`, resolved by gymnasium when a task is made), and ``tasks.gym_env`` imports
+this module (for :func:`apply_overrides`), never the reverse.
+
 A task is a gymnasium spec whose kwargs hold an ``env_cfg_entry_point`` and an
 ``rsl_rl_cfg_entry_point`` (Isaac Lab's contract); :func:`list_tasks` lists exactly those, in the
 order they were registered, so a task that a user's package registers with ``gymnasium.register``
@@ -10,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +33,8 @@ from .clips import (
     folder_sources,
     library_sources,
 )
-from .gym_env import ENTRY_POINT
 
+ENTRY_POINT = "tasks.gym_env:MimicGymEnv"  # every task's gymnasium entry point (a string: no import)
 ENV_CFG_KEY = "env_cfg_entry_point"
 AGENT_CFG_KEY = "rsl_rl_cfg_entry_point"
 PLAY = "-Play"
@@ -231,3 +236,18 @@ def make(task_id: str, clip: Any = None, **env_overrides: Any) -> Any:
     (``motion=`` a clip name or file, ``num_envs=1``, ``backend="mjc"``, dotted field paths)."""
     task_spec(task_id)
     return gym.make(task_id, clip=clip, **env_overrides)
+
+
+def register_library_at_import() -> list[str]:
+    """What ``import tasks`` runs: :func:`register_library`. ``python -m tasks`` imports this
+    package before ``tasks/__main__.py`` runs (Python sets ``sys.argv[0]`` to ``"-m"`` while it
+    locates the module): a registration error there (a bad ``$HYBRIDMIMIC_CLIPS`` folder) is one
+    line on stderr and exit code 2, as every other error of that command; any other import raises."""
+    try:
+        return register_library()
+    except TaskRegistrationError as e:
+        if sys.argv[:1] != ["-m"]:
+            raise
+        print(f"python -m tasks: error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
