@@ -28,7 +28,7 @@ from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, MOCAP_DIR, MOTION_DIR
 CLIPS_ENV_VAR = "HYBRIDMIMIC_CLIPS"
 # the files ``load_motion`` reads directly (BVH needs retargeting first)
 CLIP_SUFFIXES: tuple[str, ...] = (".npz", ".csv", ".pkl", ".pickle")
-RETARGET_CMD = "python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT"
+RETARGET_CMD = "python -m hybridmimic_rl.motion.retarget_cli DIR_IN DIR_OUT"
 _STEM = re.compile(r"[A-Za-z0-9]+(?:[_\-. ]+[A-Za-z0-9]+)*")
 
 

@@ -29,7 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # a CMU running clip kept in the repository (83 frames; data/mocap/cmu/README.md), so the table
 # needs nothing outside the checkout
 RUN = ROOT / "data" / "mocap" / "cmu" / "38_03_excerpt.bvh"
-RETARGET, IMPORTER = ["-m", "hybridmimic_rl.motion.retarget"], ["-m", "hybridmimic_rl.motion.importers"]
+RETARGET = ["-m", "hybridmimic_rl.motion.retarget_cli"]
+IMPORTER = ["-m", "hybridmimic_rl.motion.importers_cli"]
 TRAIN, PLAY, EXPORT = [str(ROOT / "train.py")], [str(ROOT / "play.py")], [str(ROOT / "export.py")]
 
 
@@ -208,12 +209,12 @@ def export(ckpt: Maker) -> Builder:
 
 
 def ret(build: Builder) -> Builder:
-    """``python -m hybridmimic_rl.motion.retarget ...``"""
+    """``python -m hybridmimic_rl.motion.retarget_cli ...``"""
     return lambda tmp, ctx: [*RETARGET, *build(tmp, ctx)]
 
 
 def imp(build: Builder) -> Builder:
-    """``python -m hybridmimic_rl.motion.importers ...``"""
+    """``python -m hybridmimic_rl.motion.importers_cli ...``"""
     return lambda tmp, ctx: [*IMPORTER, *build(tmp, ctx)]
 
 

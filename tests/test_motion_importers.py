@@ -15,11 +15,11 @@ from hybridmimic_rl.motion.importers import (
     UnsafePickleError,
     convert,
     import_motion,
-    main,
     read_csv,
     read_gmr,
     safe_pickle_load,
 )
+from hybridmimic_rl.motion.importers_cli import main
 from hybridmimic_rl.motion.resample import resample_trajectory, slerp
 from robots.t1.constants import DEFAULT_BASE_HEIGHT, DEFAULT_JOINT_POS, JOINT_NAMES
 

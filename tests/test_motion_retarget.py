@@ -10,7 +10,8 @@ import pytest
 
 from hybridmimic_rl.motion import quality as Q
 from hybridmimic_rl.motion.bvh import BVHError, forward_kinematics, parse_bvh
-from hybridmimic_rl.motion.retarget import BVH_TO_M, human_keypoints, leg_scale, main, retarget_bvh, t1_dims
+from hybridmimic_rl.motion.retarget import BVH_TO_M, human_keypoints, leg_scale, retarget_bvh, t1_dims
+from hybridmimic_rl.motion.retarget_cli import main
 
 CMU = Path("/work/shared/mocap/cmu")
 # file -> (frames incl. T-pose, frame-0 Hips height in file units), from the folder's README

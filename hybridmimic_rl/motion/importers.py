@@ -15,15 +15,14 @@ FK, so velocities and contact labels are consistent with our T1 model.
   joints are taken, everything else is recomputed.  Our npz (with ``joint_names`` and
   ``body_names`` and ``meta``) is read by :func:`load_clip` and resampled only if its fps differs.
 
-CLI (:mod:`.importers_cli`): ``python -m hybridmimic_rl.motion.importers in.csv out.npz --fps 30
-[--joint-names f] [--strict]``.
+Library module (it imports no CLI module). The command line is :mod:`.importers_cli`:
+``python -m hybridmimic_rl.motion.importers_cli in.csv out.npz --fps 30 [--joint-names f]``.
 """
 
 from __future__ import annotations
 
 import json
 import pickle
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -334,14 +333,3 @@ def convert(src: str | Path, dst: str | Path, **kw: Any) -> MotionClip:
     clip = import_motion(src, **kw)
     save_clip(clip, dst)
     return clip
-
-
-def main(argv: list[str] | None = None) -> int:
-    """The importer command line (:mod:`.importers_cli`)."""
-    from .importers_cli import main as cli_main
-
-    return cli_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,6 +1,6 @@
 """Command line of the motion importers (:mod:`.importers`).
 
-    python -m hybridmimic_rl.motion.importers in.csv out.npz [--fps 30] [--fps-out 50]
+    python -m hybridmimic_rl.motion.importers_cli in.csv out.npz [--fps 30] [--fps-out 50]
         [--format csv|gmr|mjlab|npz] [--joint-names FILE] [--strict]
 
 Bad input (an unreadable or malformed file, a frame rate outside 1-1000 Hz, a resample longer
@@ -22,7 +22,7 @@ from .cli import EXIT_GATES_FAILED, OneLineParser, fail, failed_gates, gate_tabl
 from .clip import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED, MotionFormatError, save_clip
 from .resample import POLICY_FPS
 
-PROG = "python -m hybridmimic_rl.motion.importers"
+PROG = "python -m hybridmimic_rl.motion.importers_cli"
 
 
 def _positive(option: str):

@@ -1,7 +1,10 @@
 """Retarget CMU-style BVH motion capture to the T1.
 
-    python -m hybridmimic_rl.motion.retarget in.bvh out.npz [--fps 50] [--start S] [--end S]
-    python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT      (batch; see :mod:`.retarget_cli`)
+Library module (no command line here; it imports no CLI module). The command line is
+:mod:`.retarget_cli`::
+
+    python -m hybridmimic_rl.motion.retarget_cli in.bvh out.npz [--fps 50] [--start S] [--end S]
+    python -m hybridmimic_rl.motion.retarget_cli DIR_IN DIR_OUT      (batch)
 
 Pipeline (each step a small function below; input checks in :mod:`.retarget_checks`):
 
@@ -27,7 +30,6 @@ Pipeline (each step a small function below; input checks in :mod:`.retarget_chec
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -360,14 +362,3 @@ def retarget_bvh(
             "note": "CMU mocap, mocap.cs.cmu.edu (NSF EIA-0196217)"}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, contact
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m hybridmimic_rl.motion.retarget`` (see :mod:`.retarget_cli`)."""
-    from hybridmimic_rl.motion.retarget_cli import main as cli_main
-
-    return cli_main(argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,7 @@
 """Command line of the BVH retargeter (:mod:`.retarget`): one file or a folder.
 
-    python -m hybridmimic_rl.motion.retarget in.bvh out.npz [options]
-    python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT [options]   (every DIR_IN/*.bvh)
+    python -m hybridmimic_rl.motion.retarget_cli in.bvh out.npz [options]
+    python -m hybridmimic_rl.motion.retarget_cli DIR_IN DIR_OUT [options]   (every DIR_IN/*.bvh)
 
 Options: ``--fps`` (output rate, 1-1000 Hz, default 50), ``--start`` / ``--end`` (action window,
 seconds of the BVH; one file only), ``--time-scale auto|froude|none`` (:mod:`.retarget_timing`),
@@ -40,7 +40,7 @@ from .quality import GateResult
 from .retarget_checks import RetargetInputError
 from .retarget_timing import TIME_SCALES
 
-PROG = "python -m hybridmimic_rl.motion.retarget"
+PROG = "python -m hybridmimic_rl.motion.retarget_cli"
 INPUT_ERRORS = (BVHError, RetargetInputError, MotionFormatError, UnicodeDecodeError, OSError)
 GATE_COLUMNS = ("joint_limits", "floor_penetration", "stance_slip", "flight_gravity")
 
