@@ -89,12 +89,17 @@ def test_alternation():
 
 @pytest.mark.parametrize("name", BUILTIN_MOTIONS)
 def test_builtin_clip_passes_gates(name):
+    """Every gate, with skate and hover judged on the clip's planned contact schedule (meta)."""
     clip = load_clip(motion_path(name))
     assert clip.fps == 50.0
     assert motion_path(name).stat().st_size < 800_000
+    assert "Apache-2.0" in clip.meta["licence"] and "no third-party data" in clip.meta["source"]
+    sched = Q.schedule_masks(clip.meta, clip.num_frames, clip.fps)
+    assert sched is not None and sched[0].any(axis=0).all()  # both feet stand somewhere
     res = Q.run_gates(_qpos(clip), clip.fps, clip.contact, duration=BUILTIN_DURATIONS[name], zmp=True,
-                      speed=True)
+                      speed=True, schedule=sched)
     assert all(g.passed for g in res), "\n".join(str(g) for g in res)
+    assert {g.name for g in res} >= {"foot_skate", "foot_hover", "contact_schedule", "glitch"}
 
 
 def test_kneel_touches_the_floor_with_the_right_knee():
@@ -115,23 +120,6 @@ def test_run_and_jump_have_flight_phases():
         assert kin.geom_low[flight][:, foot].min() > 0.0  # both feet off the floor
 
 
-def test_flight_gravity_hand_made_ballistic():
-    fps, T = 50.0, 60
-    t = np.arange(T) / fps
-    airborne = (t >= 0.4) & (t < 0.8)
-    tau = np.clip(t - 0.4, 0.0, 0.4)
-    z = 0.55 + 1.962 * tau - 9.81 * tau**2 / 2  # ballistic while airborne, still otherwise
-    g = Q.gate_flight_gravity(z, airborne, fps)
-    assert g.passed and g.value < 1e-9 and "-9.81 m/s^2 (frames 20-40)" in g.detail
-    slow = 0.55 + 0.62 * (1.962 * tau - 9.81 * tau**2 / 2)  # spatially scaled, human clock: -0.62 g
-    g = Q.gate_flight_gravity(slow, airborne, fps)
-    assert not g.passed and g.value == pytest.approx(0.38, abs=1e-9)
-    assert Q.gate_flight_gravity(z, np.zeros(T, dtype=bool), fps) is None  # no flight: no gate
-    short = np.zeros(T, dtype=bool)
-    short[20:24] = True  # 4 frames < MIN_FLIGHT_FRAMES
-    assert Q.gate_flight_gravity(z, short, fps) is None
-
-
 def test_flight_acceleration_is_a_least_squares_fit():
     rng = np.random.default_rng(0)
     t = np.arange(30) / 100.0
@@ -142,12 +130,14 @@ def test_flight_acceleration_is_a_least_squares_fit():
     assert a == pytest.approx(ref, rel=1e-9) and a == pytest.approx(-8.0, rel=0.05)
 
 
-def test_builtin_jump_falls_at_g():
-    """The synthetic jump's flights are planned ballistic; run_circle's 0.1 s flights have fewer
-    than MIN_FLIGHT_FRAMES frames with every geom 1 cm above the floor, so it has no such gate."""
-    for name, gated in (("jump", True), ("run_circle", False)):
+def test_builtin_flights_fall_at_g_on_every_frame():
+    """The synthetic jump's and run's planned flights are ballistic frame by frame (they are planned
+    as -g parabolas): every interior frame within 1 % of -g."""
+    for name in ("jump", "run_circle"):
         clip = load_clip(motion_path(name))
-        kin = Q.kinematics(_qpos(clip))
-        g = Q.gate_flight_gravity(kin.com[:, 2], Q.airborne_frames(kin), clip.fps)
-        assert (g is not None) == gated, name
-        assert g is None or (g.passed and g.value < 0.05), g
+        _, flight = Q.schedule_masks(clip.meta, clip.num_frames, clip.fps)
+        found = Q.flights(Q.kinematics(_qpos(clip)).com[:, 2], flight, clip.fps)
+        judged = [f for f in found if f.judged]
+        assert len(judged) >= 3, name
+        acc = np.concatenate([f.acc for f in judged])
+        np.testing.assert_allclose(acc, -9.81, rtol=0.01)

@@ -20,7 +20,9 @@ field              shape         meaning
 
 Contact label of a foot (paper Sec. V, "foot height below 0.007 m"): the *lowest point of the
 foot collision box* (``FOOT_GEOMS``; for a flat foot this equals the sole-site height) is below
-``contact_height`` AND the sole-site speed is below ``contact_speed``.
+``contact_height`` AND the speed of the foot's contact point (its lowest box corner,
+:func:`~.fk.contact_point_velocity`) is below ``contact_speed``: for a flat foot the sole's speed;
+a foot rolling about its toe edge (toe-off, a kneeling foot) is planted while that edge is still.
 
 Joint limits: :func:`check_joint_limits` returns the violations; :func:`load_clip` turns a
 non-empty result into a :class:`JointLimitWarning` (retargeted clips may graze a limit; that is
@@ -43,7 +45,7 @@ import numpy as np
 
 from robots.t1.constants import BODY_NAMES, JOINT_NAMES
 
-from .fk import angular_velocity_w, finite_diff, forward_kinematics, joint_ranges
+from .fk import angular_velocity_w, contact_point_velocity, finite_diff, forward_kinematics, joint_ranges
 
 DEFAULT_CONTACT_HEIGHT = 0.007  # m, paper Sec. V (FCS baseline / Fig. caption)
 DEFAULT_CONTACT_SPEED = 0.3  # m/s, sole-site speed below which a low foot counts as planted
@@ -112,11 +114,12 @@ class MotionClip:
 
 # ------------------------------------------------------------------------------ construction
 def contact_labels(
-    foot_min_z: np.ndarray, sole_vel_w: np.ndarray, contact_height: float, contact_speed: float
+    foot_min_z: np.ndarray, contact_vel_w: np.ndarray, contact_height: float, contact_speed: float
 ) -> np.ndarray:
-    """``(T, 2)`` float 0/1: foot low (``foot_min_z < contact_height``) AND slow (``|v| < speed``)."""
+    """``(T, 2)`` float 0/1: foot low (``foot_min_z < contact_height``) AND slow (``|v| < speed``,
+    ``v`` the contact point's velocity)."""
     low = foot_min_z < contact_height
-    slow = np.linalg.norm(sole_vel_w, axis=-1) < contact_speed
+    slow = np.linalg.norm(contact_vel_w, axis=-1) < contact_speed
     return (low & slow).astype(np.float64)
 
 
@@ -125,13 +128,14 @@ def contact_schedule(
 ) -> np.ndarray:
     """``(T, 2)`` float 0/1 contact labels of a clip, recomputed from its root pose and joint angles
     (MuJoCo FK): a foot is in contact where the lowest point of its collision box is below
-    ``contact_height`` and, if ``contact_speed`` is given, its sole-site speed is below it. The
+    ``contact_height`` and, if ``contact_speed`` is given, its contact point's speed is below it. The
     fixed contact schedule (FCS) of the paper is height only: "the reference motion has a foot
     height below 0.007 m" (Fig. 4 caption); the clip's own ``contact`` field also asks for a slow
     sole (``DEFAULT_CONTACT_SPEED``)."""
     fk = forward_kinematics(clip.root_pos_w, clip.root_quat_w, np.asarray(clip.joint_pos, dtype=np.float64))
     speed = np.inf if contact_speed is None else float(contact_speed)
-    return contact_labels(fk.foot_min_z, finite_diff(fk.sole_pos_w, 1.0 / clip.fps), contact_height, speed)
+    vel = contact_point_velocity(fk.foot_corners_w, 1.0 / clip.fps)
+    return contact_labels(fk.foot_min_z, vel, contact_height, speed)
 
 
 def reorder_joints(
@@ -199,11 +203,12 @@ def clip_from_trajectory(
     joint_pos = reorder_joints(joint_pos, tuple(joint_names), JOINT_NAMES, "clip_from_trajectory")
     dt = 1.0 / fps
     fk = forward_kinematics(root_pos, root_quat, joint_pos)
-    sole_vel = finite_diff(fk.sole_pos_w, dt)
+    contact_vel = contact_point_velocity(fk.foot_corners_w, dt)
     info = dict(meta or {})
     info.setdefault("contact_height", float(contact_height))
     info.setdefault("contact_speed", float(contact_speed))
-    info.setdefault("contact_rule", "foot-box lowest z < contact_height and sole-site speed < contact_speed")
+    info.setdefault("contact_rule",
+                    "foot-box lowest z < contact_height and contact-point speed < contact_speed")
     clip = MotionClip(
         fps=fps,
         joint_names=JOINT_NAMES,
@@ -214,7 +219,7 @@ def clip_from_trajectory(
         body_quat_w=fk.body_quat_w,
         body_lin_vel_w=finite_diff(fk.body_pos_w, dt),
         body_ang_vel_w=angular_velocity_w(fk.body_quat_w, dt),
-        contact=contact_labels(fk.foot_min_z, sole_vel, contact_height, contact_speed),
+        contact=contact_labels(fk.foot_min_z, contact_vel, contact_height, contact_speed),
         meta=info,
     )
     validate_clip(clip, "clip_from_trajectory")

@@ -9,9 +9,11 @@ a clip's labels are, per clip:
   inside the clip (intervals cut by the clip's first or last frame are left out); NaN if none;
 * ``flicker``: such inner intervals (contact or swing, both feet) shorter than ``FLICKER_S``
   (60 ms): a label that flips and flips back within three 50 Hz frames is noise, not a step;
-* ``slide_m``: the largest horizontal distance the sole site moves, within one interval labelled
-  "in contact", from where it was at the interval's first frame (a foot that slides, or rolls
-  onto its toe, while the schedule says it is planted);
+* ``slide_m``: the largest horizontal distance a point moves, within one interval labelled "in
+  contact", from where it was at the interval's first frame: for :func:`schedule_stats`, the
+  given sole points; for :func:`clip_contact_stats`, each bottom corner of the foot box while it
+  touches the floor (the ``stance_slip`` gate), so a foot rolling about its toe edge, whose toe
+  stays put, does not count as sliding;
 * ``penetration_m``: the deepest point of the foot boxes below the floor (0 if none).
 
 :func:`schedule_stats` works on plain arrays (tested on hand-made sequences);
@@ -86,14 +88,15 @@ def schedule_stats(
 
 def clip_contact_stats(clip) -> ContactStats:
     """:func:`schedule_stats` of a :class:`~hybridmimic_rl.motion.clip.MotionClip`'s labels, with
-    its sole sites and foot boxes from MuJoCo FK (:func:`.quality.kinematics`)."""
-    from robots.t1.constants import FOOT_GEOMS
+    its foot boxes from MuJoCo FK (:func:`.quality.kinematics`); ``slide_m`` is the
+    ``stance_slip`` gate's value (touching sole corners)."""
+    from dataclasses import replace
 
-    from .quality import clip_qpos, kinematics
+    from .quality import clip_qpos, gate_slip, kinematics
 
     kin = kinematics(clip_qpos(clip))
-    feet = [kin.geom_names.index(g) for g in FOOT_GEOMS]
-    return schedule_stats(clip.contact, clip.fps, kin.sole[:, :, :2], kin.geom_low[:, feet])
+    st = schedule_stats(clip.contact, clip.fps, None, kin.foot_low())
+    return replace(st, slide_m=gate_slip(kin, clip.contact).value)
 
 
 def stats_row(name: str, st: ContactStats) -> str:

@@ -45,6 +45,7 @@ class FKResult:
     body_quat_w: np.ndarray  # (T, nb, 4) wxyz
     sole_pos_w: np.ndarray  # (T, 2, 3) left/right sole-site positions
     foot_min_z: np.ndarray  # (T, 2) lowest point of each foot box (world z)
+    foot_corners_w: np.ndarray  # (T, 2, 8, 3) corners of each foot box (world)
 
 
 def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) -> np.ndarray:
@@ -53,6 +54,25 @@ def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) ->
     ``center (..., 3)``, ``xmat (..., 3, 3)`` (box frame -> world), ``half_size (3,)``.
     """
     return center[..., 2] - np.abs(xmat[..., 2, :]) @ half_size
+
+
+BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+
+
+def contact_point_velocity(corners: np.ndarray, dt: float) -> np.ndarray:
+    """``(T, 2, 3)`` velocity of each foot's contact point: the corner of the foot box that is
+    lowest at that frame, differenced like :func:`finite_diff` (central, one-sided at the ends).
+    For a flat foot it is the sole's velocity; a foot rolling about its toe edge has a still
+    contact point."""
+    T = corners.shape[0]
+    low = np.argmin(corners[..., 2], axis=2)  # (T, 2)
+    k = np.arange(T)
+    prev, nxt = np.maximum(k - 1, 0), np.minimum(k + 1, T - 1)
+    out = np.empty((T, 2, 3))
+    for foot in range(2):
+        j = low[:, foot]
+        out[:, foot] = (corners[nxt, foot, j] - corners[prev, foot, j]) / ((nxt - prev)[:, None] * dt)
+    return out
 
 
 def forward_kinematics(
@@ -81,6 +101,7 @@ def forward_kinematics(
     quat = np.empty((T, nb, 4))
     sole = np.empty((T, 2, 3))
     foot_z = np.empty((T, 2))
+    corners = np.empty((T, 2, 8, 3))
     qpos = np.concatenate([root_pos, root_quat_wxyz, joint_pos], axis=1).astype(np.float64)
     for t in range(T):
         data.qpos[:] = qpos[t]
@@ -91,7 +112,9 @@ def forward_kinematics(
             sole[t, k] = data.site_xpos[site_ids[k]]
             xmat = data.geom_xmat[geom_ids[k]].reshape(3, 3)
             foot_z[t, k] = box_lowest_z(data.geom_xpos[geom_ids[k]], xmat, half[k])
-    return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z)
+            corners[t, k] = data.geom_xpos[geom_ids[k]] + (BOX_CORNERS * half[k]) @ xmat.T
+    return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z,
+                    foot_corners_w=corners)
 
 
 def finite_diff(x: np.ndarray, dt: float) -> np.ndarray:

@@ -1,0 +1,153 @@
+"""Pose and support gates: joint limits (and their margin), joint speed, floor penetration, stance
+slip of the contact labels, duration, cart-table ZMP inside the support polygon, alternating
+swings. See the package docstring for each gate's definition."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import convolve1d
+from scipy.spatial import ConvexHull
+
+from hybridmimic_rl.motion.synth.com import LOW_FORCE, second_difference
+from robots.t1.constants import FOOT_GEOMS, GRAVITY, JOINT_NAMES, VELOCITY_LIMIT
+
+from .kin import BOTTOM, SLIP_TOUCH, TOUCH_Z, GateResult, Kinematics, model, stance_intervals
+
+JOINT_TOL = 1e-6
+PENETRATION_MAX = 0.005
+SLIP_MAX = 0.02
+ZMP_MARGIN = 0.005
+SMOOTH_KERNEL = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0
+
+
+def gate_joint_limits(qpos: np.ndarray) -> GateResult:
+    rng = model().jnt_range[1:]
+    q = qpos[:, 7:]
+    viol = np.maximum(rng[:, 0] - q, q - rng[:, 1]).max()
+    return GateResult("joint_limits", bool(viol <= JOINT_TOL), float(max(viol, 0.0)), JOINT_TOL, "rad")
+
+
+def joint_limit_margin(qpos: np.ndarray) -> tuple[float, str, int]:
+    """Smallest distance (rad) of any hinge, over all frames, to the nearer end of its MJCF range
+    (negative: outside), the joint's name and the frame."""
+    rng = model().jnt_range[1:]
+    q = qpos[:, 7:]
+    margin = np.minimum(q - rng[:, 0], rng[:, 1] - q)
+    k, j = np.unravel_index(np.argmin(margin), margin.shape)
+    return float(margin[k, j]), JOINT_NAMES[j], int(k)
+
+
+def gate_joint_speed(qpos: np.ndarray, fps: float) -> GateResult:
+    """Largest ``|q_dot| / VELOCITY_LIMIT`` over hinges and frames (central differences) <= 1."""
+    qd = np.gradient(qpos[:, 7:], 1.0 / fps, axis=0)
+    ratio = np.abs(qd) / VELOCITY_LIMIT
+    k, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+    return GateResult("joint_speed", bool(ratio[k, j] <= 1.0), float(ratio[k, j]), 1.0,
+                      f"x limit ({JOINT_NAMES[j]}, frame {k})")
+
+
+def gate_floor(kin: Kinematics) -> GateResult:
+    depth = max(0.0, float(-kin.geom_low.min()))
+    k, g = np.unravel_index(np.argmin(kin.geom_low), kin.geom_low.shape)
+    return GateResult("floor_penetration", bool(depth <= PENETRATION_MAX), float(depth), PENETRATION_MAX,
+                      f"m (geom {kin.geom_names[g]}, frame {k})")
+
+
+def gate_slip(kin: Kinematics, contact: np.ndarray) -> GateResult:
+    worst, where = 0.0, ""
+    for foot in range(2):
+        for a, b in stance_intervals(contact[:, foot] > 0.5):
+            corners = kin.foot_corners[a:b, foot][:, BOTTOM]  # (L, 4, 3)
+            for j in range(corners.shape[1]):
+                touching = np.flatnonzero(corners[:, j, 2] < SLIP_TOUCH)
+                if touching.size < 2:
+                    continue
+                xy = corners[touching, j, :2]
+                s = float(np.linalg.norm(xy - xy[0], axis=1).max())
+                if s > worst:
+                    worst, where = s, f"foot {foot} frames {a}-{b}"
+    return GateResult("stance_slip", bool(worst < SLIP_MAX), worst, SLIP_MAX, f"m {where}")
+
+
+def gate_duration(T: int, fps: float, expected: float) -> GateResult:
+    dur = T / fps
+    return GateResult("duration", bool(abs(dur - expected) <= 1.0 / fps + 1e-9), dur, expected, "s")
+
+
+def smoothed_acc(x: np.ndarray, dt: float) -> np.ndarray:
+    """Central second difference along axis 0 (edges copy their neighbour), smoothed by
+    ``SMOOTH_KERNEL`` (edge values repeated)."""
+    acc = np.zeros_like(x, dtype=np.float64)
+    acc[1:-1] = (x[2:] - 2.0 * x[1:-1] + x[:-2]) / dt**2
+    acc[0], acc[-1] = acc[1], acc[-2]
+    return convolve1d(acc, SMOOTH_KERNEL, axis=0, mode="nearest")
+
+
+def zmp_trajectory(com: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cart-table ZMP ``(T,2)`` of a CoM path ``(T,3)`` with smoothed accelerations, and the
+    vertical contact force per unit weight ``(g + c_z_ddot) / g`` ``(T,)``."""
+    acc = smoothed_acc(com, 1.0 / fps)
+    denom = GRAVITY + acc[:, 2]
+    zmp = com[:, :2] - (com[:, 2] / np.where(np.abs(denom) > 1e-9, denom, 1e-9))[:, None] * acc[:, :2]
+    return zmp, denom / GRAVITY
+
+
+def signed_distance_inside(p: np.ndarray, pts: np.ndarray) -> float:
+    """Distance of ``p`` inside the convex hull of ``pts (k,2)`` (negative outside)."""
+    hull = ConvexHull(pts)
+    # hull.equations rows: n . x + off <= 0 inside, |n| = 1
+    return float(-(hull.equations[:, :2] @ p + hull.equations[:, 2]).max())
+
+
+def support_points(kin: Kinematics, k: int, contact: np.ndarray) -> np.ndarray:
+    pts = []
+    for foot in range(2):
+        if contact[k, foot] > 0.5:
+            c = kin.foot_corners[k, foot]
+            pts.append(c[c[:, 2] <= c[:, 2].min() + TOUCH_Z, :2])
+    touching = kin.geom_low[k] <= TOUCH_Z
+    for g in np.flatnonzero(touching):
+        if kin.geom_names[g] not in FOOT_GEOMS:
+            pts.append(kin.geom_low_xy[k, g][None])
+    pts = np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
+    if len(pts) < 3 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-6) < 2:
+        return np.zeros((0, 2))
+    return pts
+
+
+def gate_zmp(kin: Kinematics, contact: np.ndarray, fps: float) -> GateResult:
+    p, _ = zmp_trajectory(kin.com, fps)
+    raw = (GRAVITY + second_difference(kin.com[:, 2:], 1.0 / fps)[:, 0]) / GRAVITY
+    off = (contact.max(axis=1) <= 0.5) | (raw < LOW_FORCE)  # flight or (un)loading: no ZMP
+    half = len(SMOOTH_KERNEL) // 2  # frames whose smoothed acceleration mixes in an `off` frame
+    near_flight = convolve1d(off.astype(float), np.ones(2 * half + 1), mode="constant") > 0
+    worst, where, checked = np.inf, "", 0
+    for k in np.flatnonzero(~near_flight):
+        pts = support_points(kin, k, contact)
+        if len(pts) == 0:
+            return GateResult("zmp", False, -np.inf, ZMP_MARGIN, f"frame {k}: degenerate support polygon")
+        dist = signed_distance_inside(p[k], pts)
+        checked += 1
+        if dist < worst:
+            worst, where = dist, f"frame {k}"
+    if checked == 0:
+        return GateResult("zmp", False, -np.inf, ZMP_MARGIN, "no stance frames")
+    return GateResult("zmp", bool(worst >= ZMP_MARGIN), worst, ZMP_MARGIN,
+                      f"m min distance inside support ({where}, {checked} frames)")
+
+
+def swing_sequence(contact: np.ndarray, min_frames: int = 3) -> list[int]:
+    """Feet (0/1) in the order their swing phases (>= ``min_frames`` off the ground) start."""
+    events = []
+    for foot in range(2):
+        for a, b in stance_intervals(contact[:, foot] < 0.5):
+            if b - a >= min_frames:
+                events.append((a, foot))
+    return [f for _, f in sorted(events)]
+
+
+def gate_alternate(contact: np.ndarray, min_swings: int = 3) -> GateResult:
+    seq = swing_sequence(contact)
+    repeats = sum(1 for i in range(1, len(seq)) if seq[i] == seq[i - 1])
+    ok = repeats == 0 and len(seq) >= min_swings
+    return GateResult("contacts_alternate", ok, float(repeats), 0.0, f"swing order {seq}")

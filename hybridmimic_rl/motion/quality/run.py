@@ -1,0 +1,62 @@
+"""Which gates a clip gets: :func:`run_gates` (arrays) and :func:`clip_gates` (a clip)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .flight import flight_gates, flight_mask, flights
+from .gates import (
+    gate_alternate,
+    gate_duration,
+    gate_floor,
+    gate_joint_limits,
+    gate_joint_speed,
+    gate_slip,
+    gate_zmp,
+)
+from .glitches import clip_glitches, gate_glitch, glitch_frames
+from .kin import GateResult, clip_qpos, kinematics
+from .stance import gate_hover, gate_schedule, gate_skate, schedule_masks
+
+
+def run_gates(
+    qpos: np.ndarray, fps: float, contact: np.ndarray, duration: float | None = None, zmp: bool = True,
+    alternate: bool = False, speed: bool = False, flight: bool = True,
+    schedule: tuple[np.ndarray, np.ndarray] | None = None,
+) -> list[GateResult]:
+    """All applicable gates of one clip: joint limits, floor, slip, glitch, foot skate and hover
+    (on the ``schedule``'s stance frames, else on the contact labels), optionally duration, ZMP,
+    alternation and joint speed, the contact schedule (with a ``schedule``: ``(stance (T,2),
+    flight (T,))``) and, if the clip has a flight (in the schedule if it has one, else by the
+    labels), the per-frame flight gates."""
+    T = qpos.shape[0]
+    if contact.shape != (T, 2):
+        raise ValueError(f"quality: contact shape {contact.shape}, expected ({T}, 2)")
+    kin = kinematics(qpos)
+    stance = contact > 0.5 if schedule is None else schedule[0]
+    glitches = clip_glitches(qpos, kin, fps)
+    out = [gate_joint_limits(qpos), gate_floor(kin), gate_slip(kin, contact), gate_glitch(glitches),
+           gate_skate(kin, stance, fps), gate_hover(kin, stance)]
+    if duration is not None:
+        out.append(gate_duration(T, fps, duration))
+    if zmp:
+        out.append(gate_zmp(kin, contact, fps))
+    if alternate:
+        out.append(gate_alternate(contact))
+    if speed:
+        out.append(gate_joint_speed(qpos, fps))
+    if schedule is not None:
+        out.append(gate_schedule(contact, schedule[1]))
+    if flight:
+        mask = flight_mask(kin, contact) if schedule is None else schedule[1]
+        found = flights(kin.com[:, 2], mask, fps, glitch_frames(glitches, T))
+        out += flight_gates(found)
+    return out
+
+
+def clip_gates(clip) -> list[GateResult]:
+    """The gates a retargeted or imported clip must pass (:func:`run_gates` without ZMP and joint
+    speed: human motion retargeted by kinematics is not dynamically planned, docs/MOTIONS.md), on
+    its stored contact schedule if it has one."""
+    sched = schedule_masks(clip.meta, clip.num_frames, clip.fps)
+    return run_gates(clip_qpos(clip), clip.fps, clip.contact, zmp=False, schedule=sched)
