@@ -6,8 +6,10 @@ the human's clock then scales every acceleration by ``s`` too: a jump's flight f
 ``v^2 / (g L)``) keeps accelerations when time is scaled by ``sqrt(s)``: ``t' = t sqrt(s)`` gives
 ``x'' = s x / s = x''``, so ballistic phases stay at ``-g`` and every speed scales by ``sqrt(s)``.
 
-``--time-scale auto`` (the default) applies it where the human clip has a flight phase (both feet
-off the floor, :func:`human_flight`): there the physics forces it. Clips without flight keep the
+``--time-scale auto`` (the default) applies it where the human clip has a flight phase: both feet
+off the floor *and* the human CoM falling at ``-g`` (:func:`.retarget_contacts.human_flights`);
+there the physics forces it. A tracking glitch or a floor-estimate artefact that lifts both feet
+is not a flight and never sets the clock. Clips without flight keep the
 human timing, so a walk keeps the captured step rhythm (and the paper's clip durations); pass
 ``froude`` to scale them too.
 """
@@ -16,27 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quality import stance_intervals
 from .retarget_checks import RetargetInputError
 
-FLIGHT_CLEARANCE = 0.05  # m (human): both feet this far above their stance level = airborne
-MIN_FLIGHT_S = 0.06  # s: shortest human flight phase that makes `auto` choose Froude
 TIME_SCALES = ("auto", "froude", "none")
-
-
-def human_flight(kp: dict[str, np.ndarray], fps: float) -> np.ndarray:
-    """``(T,)`` True where both human feet are off the floor: each foot's lowest keypoint (ankle,
-    toe, toe tip; heights above the floor) more than ``FLIGHT_CLEARANCE`` above its own stance
-    level (5th percentile), in runs of at least ``MIN_FLIGHT_S`` (shorter ones are noise)."""
-    both = np.ones(kp["hips"].shape[0], dtype=bool)
-    for s in "lr":
-        low = np.min([kp[f"{s}_{k}"][:, 2] for k in ("ankle", "toe", "toe_end")], axis=0)
-        both &= low - np.percentile(low, 5) > FLIGHT_CLEARANCE
-    n = max(1, int(round(MIN_FLIGHT_S * fps)))
-    out = np.zeros_like(both)
-    for a, b in stance_intervals(both):
-        out[a:b] = b - a >= n
-    return out
 
 
 def check_time_scale(mode: str) -> str:
@@ -46,8 +30,8 @@ def check_time_scale(mode: str) -> str:
     return mode
 
 
-def time_factor_for(mode: str, scale: float, flight: np.ndarray) -> float:
+def time_factor_for(mode: str, scale: float, has_flight: bool) -> float:
     """Robot-clock factor ``t' = t * factor``: ``sqrt(scale)`` for ``froude`` (and for ``auto``
-    when ``flight`` has a flight frame), 1 otherwise (human timing)."""
-    froude = check_time_scale(mode) == "froude" or (mode == "auto" and bool(np.any(flight)))
+    when the human clip has a confirmed flight), 1 otherwise (human timing)."""
+    froude = check_time_scale(mode) == "froude" or (mode == "auto" and bool(has_flight))
     return float(np.sqrt(scale)) if froude else 1.0
