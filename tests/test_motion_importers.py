@@ -101,7 +101,9 @@ def write_csv(path, t, p, q, j, names=JOINT_NAMES):
     return path
 
 
-def test_csv_importer_reorders_by_name(src30, tmp_path):
+def test_csv_importer_reorders_by_name(src30, tmp_path, capsys):
+    """The swaying test trajectory floats and sinks (it is no physical motion), so its gates fail:
+    without --keep-failed nothing is written (exit 1), with it the clip is written (exit 1 too)."""
     t_in, p, q, j = src30
     names = tuple(np.random.default_rng(2).permutation(JOINT_NAMES))
     path = write_csv(tmp_path / "m.csv", t_in, p, q, j, names)
@@ -109,7 +111,10 @@ def test_csv_importer_reorders_by_name(src30, tmp_path):
     np.testing.assert_allclose(traj.root_quat_wxyz, q, atol=1e-9)
     (tmp_path / "names.txt").write_text("\n".join(names))
     out = tmp_path / "m.npz"
-    assert main([str(path), str(out), "--fps", "30", "--joint-names", str(tmp_path / "names.txt")]) == 0
+    args = [str(path), str(out), "--fps", "30", "--joint-names", str(tmp_path / "names.txt")]
+    assert main(args) == 1 and not out.exists()
+    assert "gates failed: floor_penetration" in capsys.readouterr().err
+    assert main([*args, "--keep-failed"]) == 1 and out.is_file()
     clip = load_clip(out)
     t = np.arange(151) / 50.0
     assert clip.fps == 50.0 and clip.meta["source_format"] == "csv"

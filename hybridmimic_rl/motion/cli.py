@@ -3,7 +3,8 @@ arguments, the quality-gate table.
 
 Contract of every motion command line (issue 17/20 "bad input"): a bad argument or a bad input
 file gives exactly one line on stderr naming the problem, exit code 2, and nothing written;
-quality gates are printed as a table, and ``--strict`` turns a failed gate into exit code 1.
+quality gates are printed as a table, and a failed gate means exit code 1 and no clip written
+(``--keep-failed`` writes it anyway, still exit code 1).
 """
 
 from __future__ import annotations
@@ -65,7 +66,3 @@ def gate_table(results: Sequence[GateResult], title: str = "") -> str:
         lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(r[:4], widths, strict=True)) + "  " + r[4])
     return "\n".join(line.rstrip() for line in lines)
 
-
-def failed_gates(results: Sequence[GateResult]) -> list[str]:
-    """Names of the failed gates."""
-    return [g.name for g in results if not g.passed]

@@ -1,13 +1,13 @@
 """Command line of the motion importers (:mod:`.importers`).
 
     python -m hybridmimic_rl.motion.importers_cli in.csv out.npz [--fps 30] [--fps-out 50]
-        [--format csv|gmr|mjlab|npz] [--joint-names FILE] [--strict]
+        [--format csv|gmr|mjlab|npz] [--joint-names FILE] [--keep-failed]
 
 Bad input (an unreadable or malformed file, a frame rate outside 1-1000 Hz, a resample longer
 than ``MAX_FRAMES``): one line on stderr, exit code 2, nothing written. Rates are checked while
 the arguments are parsed, before any file is read. The clip's quality gates
-(:func:`.quality.clip_gates`) are printed; with ``--strict`` a failed gate means exit code 1 and
-nothing written.
+(:func:`.quality.clip_gates`) are printed; a failed gate means exit code 1 and nothing written
+(with ``--keep-failed`` the clip is written anyway, exit code 1).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pickle
 import sys
 from pathlib import Path
 
-from .cli import EXIT_GATES_FAILED, OneLineParser, fail, failed_gates, gate_table, rate_type
+from .cli import EXIT_GATES_FAILED, OneLineParser, fail, gate_table, rate_type
 from .clip import DEFAULT_CONTACT_HEIGHT, DEFAULT_CONTACT_SPEED, MotionFormatError, save_clip
 from .resample import POLICY_FPS
 
@@ -53,7 +53,8 @@ def build_parser() -> OneLineParser:
     p.add_argument("--joint-names", type=Path, default=None, help="text file with the joint column order")
     p.add_argument("--contact-height", type=_positive("--contact-height"), default=DEFAULT_CONTACT_HEIGHT)
     p.add_argument("--contact-speed", type=_positive("--contact-speed"), default=DEFAULT_CONTACT_SPEED)
-    p.add_argument("--strict", action="store_true", help="exit 1 and write nothing when a quality gate fails")
+    p.add_argument("--keep-failed", action="store_true",
+                   help="write a clip that fails a quality gate anyway (to inspect it); exit code stays 1")
     return p
 
 
@@ -74,15 +75,19 @@ def main(argv: list[str] | None = None) -> int:
         return fail(PROG, e)
     print(f"{a.input}: {clip.num_frames} frames at {clip.fps:g} Hz ({clip.duration:.2f} s)")
     print(gate_table(gates, "quality gates:"))
-    bad = failed_gates(gates)
-    if bad and a.strict:
-        print(f"{PROG}: gates failed: {', '.join(bad)} (--strict: {a.output} not written)", file=sys.stderr)
+    bad = [g for g in gates if not g.passed]
+    why = "gates failed: " + "; ".join(g.shortfall() for g in bad)
+    if bad and not a.keep_failed:
+        print(f"{PROG}: {why} ({a.output} not written; --keep-failed writes it)", file=sys.stderr)
         return EXIT_GATES_FAILED
     try:
         save_clip(clip, a.output)
     except OSError as e:
         return fail(PROG, e)
-    print(f"wrote {a.output}" + (f" (gates failed: {', '.join(bad)})" if bad else ""))
+    print(f"wrote {a.output}" + (" (gates failed, --keep-failed)" if bad else ""))
+    if bad:
+        print(f"{PROG}: {why}", file=sys.stderr)
+        return EXIT_GATES_FAILED
     return 0
 
 

@@ -5,16 +5,20 @@
 
 Options: ``--fps`` (output rate, 1-1000 Hz, default 50), ``--start`` / ``--end`` (action window,
 seconds of the BVH; one file only), ``--time-scale auto|froude|none`` (:mod:`.retarget_timing`),
-``--compact`` (write :mod:`.compact` files), ``--strict`` (a failed quality gate is a failure).
+``--compact`` (write :mod:`.compact` files), ``--keep-failed`` (write a clip that fails a quality
+gate anyway, to inspect it; the exit code stays 1).
 
-One file: bad input gives one line on stderr, exit 2, nothing written; the quality gates
-(:func:`.quality.clip_gates`) are printed; ``--strict`` with a failed gate: exit 1, nothing written.
+One file: bad input gives one line on stderr, exit 2, nothing written. The tracking glitches that
+were repaired and the flight candidates that were rejected are listed, then the quality gates
+(:func:`.quality.clip_gates`). **A failed gate means no clip**: nothing is written, one line on
+stderr says which gates failed and by how much, exit 1 (with ``--keep-failed``: written, exit 1).
 
 A folder: a progress bar on stderr, then a summary table (one row per clip: frames, scale, time
-factor, retarget time and speed in frames/s, each gate) on stdout. A clip that fails (bad input,
-or a failed gate with ``--strict``) is reported in its row and not written, the others are; the
-exit code is 1 if any clip failed, 0 otherwise (2 for a bad folder or option). Every file is
-written atomically (temporary file + rename), so an interrupted run leaves no half-written clip.
+factor, retarget time and speed in frames/s, each gate, and a status naming every failed gate
+with its value and limit) on stdout. A clip that fails (bad input or a failed gate) is not
+written (unless ``--keep-failed``), the others are; the exit code is 1 if any clip failed, 0
+otherwise (2 for a bad folder or option). Every file is written atomically (temporary file +
+rename), so an interrupted run leaves no half-written clip.
 """
 
 from __future__ import annotations
@@ -25,16 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .bvh import BVHError
-from .cli import (
-    EXIT_BAD_INPUT,
-    EXIT_GATES_FAILED,
-    OneLineParser,
-    fail,
-    failed_gates,
-    gate_table,
-    one_line,
-    rate_type,
-)
+from .cli import EXIT_BAD_INPUT, EXIT_GATES_FAILED, OneLineParser, fail, gate_table, one_line, rate_type
 from .clip import MotionFormatError
 from .quality import GateResult
 from .retarget_checks import RetargetInputError
@@ -42,7 +37,8 @@ from .retarget_timing import TIME_SCALES
 
 PROG = "python -m hybridmimic_rl.motion.retarget_cli"
 INPUT_ERRORS = (BVHError, RetargetInputError, MotionFormatError, UnicodeDecodeError, OSError)
-GATE_COLUMNS = ("joint_limits", "floor_penetration", "stance_slip", "flight_gravity")
+GATE_COLUMNS = ("joint_limits", "floor_penetration", "stance_slip", "glitch", "foot_skate", "foot_hover",
+                "contact_schedule", "flight_gravity", "flight_spread")
 
 
 @dataclass
@@ -57,6 +53,11 @@ class ClipReport:
     gates: list[GateResult] = field(default_factory=list)
     error: str = ""
     written: bool = False
+    notes: list[str] = field(default_factory=list)  # repaired glitches, rejected flight candidates
+
+    @property
+    def failed(self) -> list[GateResult]:
+        return [g for g in self.gates if not g.passed]
 
     @property
     def frames_per_s(self) -> float:
@@ -73,14 +74,15 @@ def build_parser() -> OneLineParser:
     p.add_argument("--time-scale", choices=TIME_SCALES, default="auto",
                    help="auto: Froude t'=t*sqrt(s) if the clip has a flight phase; froude; none")
     p.add_argument("--compact", action="store_true", help="write compact files (root pose + joints)")
-    p.add_argument("--strict", action="store_true", help="a failed quality gate fails the clip")
+    p.add_argument("--keep-failed", action="store_true",
+                   help="write a clip that fails a quality gate anyway (to inspect it); exit code stays 1")
     return p
 
 
 def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: float | None,
-                 time_scale: str, compact: bool, strict: bool) -> ClipReport:
-    """Retarget ``src``, gate it and write ``dst`` (not on bad input, nor on a failed gate when
-    ``strict``). Input errors are caught into the report's ``error``; bugs propagate."""
+                 time_scale: str, compact: bool, keep_failed: bool = False) -> ClipReport:
+    """Retarget ``src``, gate it and write ``dst`` (not on bad input, nor on a failed gate unless
+    ``keep_failed``). Input errors are caught into the report's ``error``; bugs propagate."""
     from .clip import save_clip
     from .compact import save_compact
     from .quality import clip_gates
@@ -96,10 +98,14 @@ def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: flo
     rep.seconds = time.perf_counter() - t0
     rep.frames, rep.scale, rep.time_factor = clip.num_frames, clip.meta["scale"], clip.meta["time_factor"]
     rep.gates = clip_gates(clip)
-    bad = failed_gates(rep.gates)
-    if bad and strict:
-        rep.error = f"gates failed: {', '.join(bad)} (--strict: not written)"
-        return rep
+    rep.notes = [f"tracking glitch repaired: {g['text']}" for g in clip.meta["glitches"]]
+    rep.notes += [f"not a flight: {f['s'][0]:.2f}-{f['s'][1]:.2f} s of the action, {f['why']}"
+                  for f in clip.meta["rejected_flights"]]
+    if rep.failed:
+        rep.error = "gates failed: " + "; ".join(g.shortfall() for g in rep.failed)
+        if not keep_failed:
+            rep.error += " (not written; --keep-failed writes it)"
+            return rep
     try:
         save_compact(clip, dst) if compact else save_clip(clip, dst, precision="float32")
     except OSError as e:
@@ -129,7 +135,8 @@ def summary_table(reports: list[ClipReport]) -> str:
         for name in GATE_COLUMNS:
             g = by_name.get(name)
             cells.append("-" if g is None else f"{'PASS' if g.passed else 'FAIL'} {g.value:.3g}")
-        cells.append("written" if r.written and not r.error else f"FAILED: {r.error}")
+        status = "written" if r.written else "not written"
+        cells.append(status if not r.error else f"FAILED ({status}): {r.error}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -148,11 +155,11 @@ def run_batch(a) -> int:
     for i, src in enumerate(files):
         progress(i, len(files), src.name)
         reports.append(retarget_one(src, a.output / f"{src.stem}.npz", a.fps, None, None,
-                                    a.time_scale, a.compact, a.strict))
+                                    a.time_scale, a.compact, a.keep_failed))
     progress(len(files), len(files), "done")
     print(summary_table(reports))
     failed = [r.name for r in reports if r.error]
-    print(f"{len(reports) - len(failed)} of {len(reports)} clips written to {a.output}"
+    print(f"{sum(r.written for r in reports)} of {len(reports)} clips written to {a.output}"
           + (f"; failed: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 
@@ -161,16 +168,19 @@ def run_single(a) -> int:
     """One BVH file to one clip (see the module docstring)."""
     if a.output.is_dir():
         return fail(PROG, f"{a.output}: output is a folder; give the .npz file to write")
-    rep = retarget_one(a.input, a.output, a.fps, a.start, a.end, a.time_scale, a.compact, a.strict)
+    rep = retarget_one(a.input, a.output, a.fps, a.start, a.end, a.time_scale, a.compact, a.keep_failed)
     if not rep.gates:  # input error: nothing was made
         return fail(PROG, rep.error)
     print(f"{a.input}: {rep.frames} frames at {a.fps:g} fps, scale {rep.scale:.3f}, time factor "
           f"{rep.time_factor:.3f}, {rep.seconds:.2f} s ({rep.frames_per_s:.0f} frames/s)")
+    for note in rep.notes:
+        print(f"  {note}")
     print(gate_table(rep.gates, "quality gates:"))
-    if not rep.written:
+    if rep.written:
+        print(f"wrote {a.output}" + (" (gates failed, --keep-failed)" if rep.failed else ""))
+    if rep.error:
         print(f"{PROG}: {rep.error}", file=sys.stderr)
-        return EXIT_GATES_FAILED if a.strict and failed_gates(rep.gates) else EXIT_BAD_INPUT
-    print(f"wrote {a.output}")
+        return EXIT_GATES_FAILED if rep.failed else EXIT_BAD_INPUT
     return 0
 
 
