@@ -2,9 +2,10 @@
 
     python scripts/contact_table.py
 
-For each of the paper's motions: the built-in (synthesised) clip and, where the library has
-one, its mocap clip (``<motion>_cmu``), with the statistics of
-:mod:`hybridmimic_rl.motion.contact_stats` (the labels HybridMimic+FCS would follow).
+For each of the paper's motions: the built-in (synthesised) clip and the library's mocap clips
+that stand for it (``MocapSource.motion``: ``walk_to_squat_cmu`` stands for ``walk_to_kneel``),
+with the statistics of :mod:`hybridmimic_rl.motion.contact_stats` (the labels HybridMimic+FCS
+would follow).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 
 from hybridmimic_rl.motion.contact_stats import TABLE_HEAD, clip_contact_stats, stats_row
 from hybridmimic_rl.motion.library import BUILTIN_MOTIONS, load_motion, mocap_motions
+from hybridmimic_rl.motion.mocap_sources import SOURCES
 
 PAPER = [m for m in BUILTIN_MOTIONS if m != "arm_wave"]
 
@@ -22,13 +24,13 @@ def main() -> int:
     head, sep = TABLE_HEAD.split("\n")
     print(head.replace("| clip |", "| motion | clip |") + "\n" + sep + "---|")
     for motion in PAPER:
-        for name in (motion, f"{motion}_cmu"):
-            if name == motion or name in mocap:
-                kind = "synthetic" if name == motion else "mocap"
-                row = stats_row(f"`{name}` ({kind})", clip_contact_stats(load_motion(name, fps_out=None)))
-                print(f"| {motion} " + row)
-            else:
-                print(f"| {motion} | `{name}` (mocap) | no clip | | | | | |")
+        names = [motion] + [src.name for src in SOURCES if src.motion == motion and src.name in mocap]
+        for name in names:
+            kind = "synthetic" if name == motion else "mocap"
+            row = stats_row(f"`{name}` ({kind})", clip_contact_stats(load_motion(name, fps_out=None)))
+            print(f"| {motion} " + row)
+        if len(names) == 1:
+            print(f"| {motion} | (no mocap clip) | | | | | | |")
     return 0
 
 

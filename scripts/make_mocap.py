@@ -4,10 +4,13 @@
 
 For each clip: retarget the BVH (trim window and time scale from its source entry) at 50 fps,
 run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`, plus the ZMP and joint
-speed as information), write a compact clip with the provenance in its meta, and print the
-retarget speed (frames/s) and the contact-schedule statistics. Shared BVH files are read from
-``--src`` (default ../shared/mocap/cmu), excerpts from data/mocap/cmu/. Exits 1 if a gated
-check fails (the file is still written, so it can be inspected), 2 if a source is missing.
+speed as information) and, **only if every gate passes**, write a compact clip with the
+provenance (source, licence, acknowledgement, frames used of the trial) in its meta; print the
+repaired tracking glitches, the rejected flight candidates, the retarget speed and the
+contact-schedule statistics. A clip that fails a gate is not written, and an older file of that
+name in the output folder is removed (``--keep-failed`` writes it for inspection); the exit code
+is then 1; 2 if a source is missing. Shared BVH files are read from
+``--src`` (default ../shared/mocap/cmu), excerpts from data/mocap/cmu/.
 """
 
 from __future__ import annotations
@@ -34,28 +37,42 @@ def bvh_file(src: MocapSource, shared: Path) -> Path:
     return (EXCERPT_DIR if src.in_repo else shared) / src.bvh
 
 
-def make_one(src: MocapSource, shared: Path, out_dir: Path) -> tuple[bool, str]:
-    """Retarget, gate, write one clip; returns (gated checks passed, contact-stats table row)."""
+def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = False) -> tuple[bool, str]:
+    """Retarget, gate and (if all gates pass, or ``keep_failed``) write one clip; returns (gates
+    passed, contact-stats table row)."""
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
+    first, last = clip.meta["bvh_frames"]
+    if clip.meta["bvh_frames_total"] != src.trial_frames:
+        raise ValueError(f"{path}: {clip.meta['bvh_frames_total']} action frames, the source entry "
+                         f"{src.name!r} says the trial has {src.trial_frames}")
     clip.meta.update({"name": src.name, "made_by": "scripts/make_mocap.py", "mocap": src.provenance(),
-                      "source": where, "retarget_seconds": round(dt, 3)})
+                      "source": where, "licence": src.provenance()["licence"],
+                      "frames_used": f"BVH frames {first}-{last} of {src.trial_frames}",
+                      "retarget_seconds": round(dt, 3)})
     gates = clip_gates(clip)
     kin = kinematics(clip_qpos(clip))
     info = [gate_zmp(kin, clip.contact, clip.fps), gate_joint_speed(clip_qpos(clip), clip.fps)]
-    out = save_compact(clip, out_dir / f"{src.name}.npz")
+    passed = all(g.passed for g in gates)
+    dst = out_dir / f"{src.name}.npz"
+    out = save_compact(clip, dst) if passed or keep_failed else None
+    if out is None and dst.exists():  # a clip that fails is not shipped: no stale file stays behind
+        dst.unlink()
     m = clip.meta
-    first, last = m["bvh_frames"]
-    print(f"{src.name}: {src.trial} ({src.description}), BVH frames {first}-{last}, "
+    print(f"{src.name}: {src.trial} ({src.description}), BVH frames {first}-{last} of {src.trial_frames}, "
           f"{clip.num_frames} frames ({clip.num_frames / FPS:.2f} s), scale {m['scale']:.3f}, time factor "
           f"{m['time_factor']:.3f}, retarget {dt:.2f} s = {clip.num_frames / dt:.0f} frames/s, "
-          f"{out.stat().st_size / 1024:.0f} kB -> {out}")
+          + (f"{out.stat().st_size / 1024:.0f} kB -> {out}" if out else f"NOT WRITTEN ({dst})"))
+    for g in m["glitches"]:
+        print(f"  tracking glitch repaired: {g['text']}")
+    for f in m["rejected_flights"]:
+        print(f"  not a flight: {f['s'][0]:.2f}-{f['s'][1]:.2f} s of the action, {f['why']}")
     print(gate_table(gates, "  gates:"))
     print(gate_table(info, "  not gated (information):"))
-    return all(g.passed for g in gates), stats_row(src.name, clip_contact_stats(clip))
+    return passed, stats_row(src.name, clip_contact_stats(clip))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,20 +80,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", choices=[s.name for s in SOURCES], help="clips (default: all)")
     ap.add_argument("--src", type=Path, default=SHARED_SRC, help=f"shared BVH folder (default {SHARED_SRC})")
     ap.add_argument("--out", type=Path, default=MOCAP_DIR, help=f"output folder (default {MOCAP_DIR})")
+    ap.add_argument("--keep-failed", action="store_true", help="write clips that fail a gate (to inspect)")
     args = ap.parse_args(argv)
     chosen = [s for s in SOURCES if args.only is None or s.name in args.only]
     missing = [str(bvh_file(s, args.src)) for s in chosen if not bvh_file(s, args.src).is_file()]
     if missing:
         print(f"make_mocap: error: BVH source(s) not found: {', '.join(missing)}", file=sys.stderr)
         return 2
-    ok, rows = True, []
+    failed, rows = [], []
     for s in chosen:
-        passed, row = make_one(s, args.src, args.out)
-        ok &= passed
+        passed, row = make_one(s, args.src, args.out, args.keep_failed)
+        if not passed:
+            failed.append(s.name)
         rows.append(row)
-    print("\ncontact schedules (labels of the written clips):\n" + TABLE_HEAD + "\n" + "\n".join(rows))
-    print("all gates passed" if ok else "SOME GATES FAILED (see above; explained in docs/MOTIONS.md)")
-    return 0 if ok else 1
+    print("\ncontact schedules (labels of the retargeted clips):\n" + TABLE_HEAD + "\n" + "\n".join(rows))
+    print("all gates passed" if not failed else f"GATES FAILED, not written: {', '.join(failed)}")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

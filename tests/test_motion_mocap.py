@@ -1,7 +1,11 @@
-"""The library's mocap clips: names, provenance, gates, compact files, regeneration, and that
-each builds a MimicEnv that steps on CPU."""
+"""The library's mocap clips: names, provenance and licence, every gate passing, whole trials,
+honest contacts and flights, compact files, make_mocap (on an excerpt in the repository: the
+shipped clips' BVH files are not), and that each builds a MimicEnv that steps on CPU."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,51 +15,93 @@ import tasks
 from hybridmimic_rl.motion import quality as Q
 from hybridmimic_rl.motion.clip import load_clip
 from hybridmimic_rl.motion.compact import load_compact, save_compact
-from hybridmimic_rl.motion.library import MOCAP_DIR, library_motions, load_motion, mocap_motions, motion_path
-from hybridmimic_rl.motion.mocap_sources import ACKNOWLEDGEMENT, SOURCES, source
+from hybridmimic_rl.motion.library import (
+    MOCAP_DIR,
+    REPO_ROOT,
+    library_motions,
+    load_motion,
+    mocap_motions,
+    motion_path,
+)
+from hybridmimic_rl.motion.mocap_sources import (
+    ACKNOWLEDGEMENT,
+    DATA_COMMIT,
+    LICENCE,
+    SOURCES,
+    MocapSource,
+    source,
+)
+from robots.t1.constants import GRAVITY
 
 MOCAP = tuple(s.name for s in SOURCES)
-# gates the retargeted clip fails, each explained in docs/MOTIONS.md
-EXPLAINED = {"kick_cmu": {"flight_gravity"}}
+WHOLE_TRIALS = ("backstep_cmu", "run_circle_cmu", "walk_to_squat_cmu")
 
 
 def test_library_names():
     assert mocap_motions() == tuple(sorted(MOCAP))  # every source has its file, no stray file
-    assert len(MOCAP) >= 5 and {source(n).motion for n in MOCAP} <= set(library_motions())
-    assert set(MOCAP) <= set(library_motions())
+    assert {source(n).motion for n in MOCAP} <= set(library_motions())
     walk, walk_cmu = load_motion("walk"), load_motion("walk_cmu")
     assert walk.meta["made_by"] == "scripts/make_motions.py"  # "walk" stays the synthetic clip
     assert walk_cmu.meta["made_by"] == "scripts/make_mocap.py" and walk_cmu.meta["generator"] == "retarget"
     np.testing.assert_array_equal(walk.joint_pos, load_clip(motion_path("walk")).joint_pos)
+    assert load_motion("walk_to_kneel").meta["made_by"] == "scripts/make_motions.py"  # Table V's clip
 
 
 @pytest.mark.parametrize("name", MOCAP)
-def test_mocap_clip_provenance_and_gates(name):
+def test_mocap_clip_provenance_and_every_gate(name):
     clip = load_motion(name, fps_out=None)
     src = source(name)
     prov = clip.meta["mocap"]
     assert clip.fps == 50.0 and clip.meta["name"] == name
     assert prov["trial"] == src.trial and prov["repo_path"] == src.repo_path and prov["commit"] == src.commit
     assert prov["acknowledgement"] == ACKNOWLEDGEMENT and "NSF EIA-0196217" in ACKNOWLEDGEMENT
-    assert prov["source_repo"] == "una-dinosauria/cmu-mocap"
+    assert clip.meta["licence"] == prov["licence"] == LICENCE and "mocap.cs.cmu.edu" in LICENCE
     first, last = clip.meta["bvh_frames"]
-    assert 1 <= first < last and clip.meta["time_scale"] == src.time_scale
-    failed = {g.name for g in Q.clip_gates(clip) if not g.passed}
-    assert failed == EXPLAINED.get(name, set()), failed
+    assert clip.meta["frames_used"] == f"BVH frames {first}-{last} of {src.trial_frames}"
+    assert 1 <= first < last <= src.trial_frames == clip.meta["bvh_frames_total"]
+    res = Q.clip_gates(clip)
+    assert all(g.passed for g in res), "\n".join(str(g) for g in res if not g.passed)
+    assert {g.name for g in res} >= {"glitch", "foot_skate", "foot_hover", "contact_schedule"}
     assert clip.contact.max(axis=0).min() == 1.0  # both feet are on the ground at some point
-    assert (MOCAP_DIR / f"{name}.npz").stat().st_size < 40_000
+    assert (MOCAP_DIR / f"{name}.npz").stat().st_size < 10_000 + 120 * clip.num_frames  # meta + ~100 B/frame
 
 
-def test_flight_clips_use_froude_timing():
-    jump, walk = load_motion("jump_cmu", fps_out=None), load_motion("walk_cmu", fps_out=None)
-    assert jump.meta["time_factor"] == pytest.approx(np.sqrt(jump.meta["scale"]))
-    assert walk.meta["time_factor"] == 1.0
-    g = next(g for g in Q.clip_gates(jump) if g.name == "flight_gravity")
-    assert g.passed
+@pytest.mark.parametrize("name", WHOLE_TRIALS)
+def test_whole_trials(name):
+    clip = load_motion(name, fps_out=None)
+    assert clip.meta["bvh_frames"] == [1, source(name).trial_frames] and clip.num_frames / clip.fps > 6.0
+
+
+@pytest.mark.parametrize("name", ("walk_cmu", "backstep_cmu", "sidestep_cmu", "walk_to_squat_cmu"))
+def test_walking_clips_always_have_a_foot_down(name):
+    clip = load_motion(name, fps_out=None)
+    assert clip.meta["flights"] == [] and clip.meta["time_factor"] == 1.0
+    assert clip.contact.max(axis=1).min() == 1.0  # no frame with both feet labelled off
+
+
+@pytest.mark.parametrize("name", ("jump_cmu", "kick_cmu", "run_circle_cmu"))
+def test_flights_fall_at_g_on_every_frame(name):
+    clip = load_motion(name, fps_out=None)
+    assert clip.meta["time_factor"] == pytest.approx(np.sqrt(clip.meta["scale"]))  # Froude timing
+    _, flight = Q.schedule_masks(clip.meta, clip.num_frames, clip.fps)
+    com_z = Q.kinematics(Q.clip_qpos(clip)).com[:, 2]
+    acc = np.concatenate([f.acc for f in Q.flights(com_z, flight, clip.fps)])
+    assert acc.size >= 8 and np.abs(np.median(acc) + GRAVITY) < 0.01 * GRAVITY
+    assert np.abs(acc + GRAVITY).max() < 0.1 * GRAVITY
+
+
+def test_walk_to_squat_goes_deep_within_the_joint_limits():
+    clip = load_motion("walk_to_squat_cmu", fps_out=None)
+    q = Q.clip_qpos(clip)
+    com = Q.kinematics(q).com[:, 2]
+    assert com.min() < 0.75 * com[:25].mean()  # the CoM goes down by more than a quarter
+    knee = q[:, 7 + np.array([14, 20])].max()
+    assert knee > 1.7 and Q.gate_joint_limits(q).passed  # knees bent past 97 deg, every hinge in range
+    assert len(clip.meta["glitches"]) >= 4  # 139_06's tracking glitches (BVH frames 472-474, 678-680)
 
 
 def test_compact_file_round_trip(tmp_path):
-    clip = load_motion("backstep_cmu", fps_out=None)
+    clip = load_motion("walk_cmu", fps_out=None)
     path = save_compact(clip, tmp_path / "c.npz")
     back = load_compact(path)
     np.testing.assert_allclose(back.body_pos_w, clip.body_pos_w, atol=2e-6)  # float32 qpos
@@ -65,18 +111,43 @@ def test_compact_file_round_trip(tmp_path):
     assert at30.fps == 30.0 and abs(at30.duration - clip.duration) < 1 / 30
 
 
-def test_make_mocap_regenerates_the_stored_clip(tmp_path):
-    import importlib.util
-
-    from hybridmimic_rl.motion.library import REPO_ROOT
-
+def make_mocap_module():
     spec = importlib.util.spec_from_file_location("make_mocap", REPO_ROOT / "scripts" / "make_mocap.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.main(["--only", "backstep_cmu", "--out", str(tmp_path)]) == 0
-    new, old = load_compact(tmp_path / "backstep_cmu.npz"), load_motion("backstep_cmu", fps_out=None)
-    np.testing.assert_allclose(new.joint_pos, old.joint_pos, atol=1e-6)
-    np.testing.assert_array_equal(new.contact, old.contact)
+    return mod
+
+
+EXCERPT = MocapSource("backstep_excerpt_cmu", "backstep", "76_11", "quick large steps backwards",
+                      "76_11_excerpt.bvh", "data/076/76_11.bvh", DATA_COMMIT, 147,
+                      excerpt="frame lines 0 and 1, 3, ..., 293 of 514 (60 fps)")
+FAILING = MocapSource("kick_tail_cmu", "kick", "10_06", "soccer - kick ball", "10_06_excerpt.bvh",
+                      "010/10_06.bvh", DATA_COMMIT, 77, excerpt="frame lines 0 and 401, 403, ..., 553 of 572")
+
+
+def test_make_mocap_writes_a_passing_clip_with_provenance(tmp_path, capsys):
+    mod = make_mocap_module()
+    passed, row = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)
+    assert passed and row.startswith("| backstep_excerpt_cmu |")
+    clip = load_compact(tmp_path / "backstep_excerpt_cmu.npz")
+    assert clip.meta["frames_used"] == "BVH frames 1-147 of 147" and clip.meta["licence"] == LICENCE
+    assert clip.meta["source"].endswith("(excerpt: data/mocap/cmu/76_11_excerpt.bvh)")
+    assert all(g.passed for g in Q.clip_gates(clip))
+    again, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path / "again")  # deterministic
+    np.testing.assert_array_equal(load_compact(tmp_path / "again" / "backstep_excerpt_cmu.npz").joint_pos,
+                                  clip.joint_pos)
+
+
+def test_make_mocap_ships_no_clip_that_fails_a_gate(tmp_path, capsys):
+    mod = make_mocap_module()
+    stale = tmp_path / "kick_tail_cmu.npz"
+    stale.write_bytes(b"an older clip")
+    passed, _ = mod.make_one(FAILING, Path("/nonexistent"), tmp_path)
+    assert not passed and not stale.exists()  # not written, and the old file is gone
+    out = capsys.readouterr().out
+    assert "NOT WRITTEN" in out and "glitch             FAIL" in out
+    passed, _ = mod.make_one(FAILING, Path("/nonexistent"), tmp_path, keep_failed=True)
+    assert not passed and stale.is_file()
 
 
 @pytest.mark.parametrize("name", MOCAP)

@@ -3,10 +3,11 @@
 Every clip is a CMU Graphics Lab Motion Capture Database trial in B. Hahne's "cgspeed"
 Motionbuilder-friendly BVH conversion (120 fps), as stored in the public GitHub repository
 una-dinosauria/cmu-mocap. Trials were chosen by the CMU description index
-(``cmu-mocap-index-text.txt`` in that repository, path and commit in ``INDEX``). Five BVH files
+(``cmu-mocap-index-text.txt`` in that repository, path and commit in ``INDEX``). The BVH files
 are read from ``../shared/mocap/cmu/`` (not in this repository; ``fetch`` says where to get
-them); the others are excerpts kept in ``data/mocap/cmu/`` (see its README.md): the original
-hierarchy, the T-pose frame and a contiguous run of frame lines, unchanged.
+them). An entry may instead name an excerpt kept in ``data/mocap/cmu/`` (``excerpt``: which lines
+of the original it holds; see that folder's README.md). Each clip's meta carries the source, the
+licence terms (``LICENCE``) and the acknowledgement.
 
 ``start`` / ``end`` trim the action (seconds of the BVH file, its frame 1 = 0 s); ``time_scale``
 is the retargeter's (:mod:`.retarget_timing`).
@@ -19,10 +20,14 @@ from dataclasses import asdict, dataclass
 CMU_REPO = "una-dinosauria/cmu-mocap"
 SHARED_COMMIT = "62ac0fb0ec43cff2bf66426928f4fa6682d4bbdc"  # folders NNN/NN_MM.bvh
 DATA_COMMIT = "5d98bb6b62b4735d89ff5f53e96899de2b92d8b4"  # folders data/NNN/NN_MM.bvh
-INDEX = {"repo": CMU_REPO, "path": "cmuconvert-mb2-35-39/cmu-mocap-index-text.txt",
-         "commit": "1eb6cbdd0db2ae3f8ae76c8f39c9282b90ebe635"}
+MB2_COMMIT = "1eb6cbdd0db2ae3f8ae76c8f39c9282b90ebe635"  # folders cmuconvert-mb2-*/NN/NN_MM.bvh
+INDEX = {"repo": CMU_REPO, "path": "cmuconvert-mb2-35-39/cmu-mocap-index-text.txt", "commit": MB2_COMMIT}
 ACKNOWLEDGEMENT = ("The data used in this project was obtained from mocap.cs.cmu.edu. "
                    "The database was created with funding from NSF EIA-0196217.")
+LICENCE = ("CMU Graphics Lab Motion Capture Database terms (mocap.cs.cmu.edu): free for all uses; free "
+           "for use in research projects; may be included in commercially-sold products, but not resold "
+           "directly, even in converted form; publications acknowledge the database with the text in "
+           "'acknowledgement'. BVH conversion: B. Hahne (cgspeed), same terms.")
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,7 @@ class MocapSource:
     bvh: str  # file name: in ../shared/mocap/cmu/ (shared) or data/mocap/cmu/ (excerpt)
     repo_path: str  # path of the full BVH in CMU_REPO
     commit: str
+    trial_frames: int  # action frames of the whole trial (the BVH's Frames: less the T-pose frame 0)
     start: float | None = None
     end: float | None = None
     time_scale: str = "auto"
@@ -51,36 +57,39 @@ class MocapSource:
         return f"{CMU_REPO}@{self.commit[:8]}:{self.repo_path}"
 
     def provenance(self) -> dict:
-        """The metadata written into the clip (JSON-serialisable)."""
-        return {**asdict(self), "source_repo": CMU_REPO, "index": INDEX, "acknowledgement": ACKNOWLEDGEMENT}
+        """The metadata written into the clip (JSON-serialisable): the source, its licence and
+        the acknowledgement."""
+        return {**asdict(self), "source_repo": CMU_REPO, "index": INDEX, "licence": LICENCE,
+                "acknowledgement": ACKNOWLEDGEMENT}
 
 
 SOURCES: tuple[MocapSource, ...] = (
-    MocapSource("walk_cmu", "walk", "07_01", "walk", "07_01.bvh", "007/07_01.bvh", SHARED_COMMIT,
+    MocapSource("walk_cmu", "walk", "07_01", "walk", "07_01.bvh", "007/07_01.bvh", SHARED_COMMIT, 316,
                 note="the whole trial: 2.6 s of steady walking (it starts mid-stride)"),
     MocapSource("sidestep_cmu", "sidestep", "83_66", "short sidestep to right", "83_66.bvh",
-                "083/83_66.bvh", SHARED_COMMIT, start=2.8,
+                "083/83_66.bvh", SHARED_COMMIT, 672, start=2.8,
                 note="0-2.8 s is standing still; from 2.8 s: the sidestep and the settle"),
+    MocapSource("backstep_cmu", "backstep", "76_09", "walking backwards", "76_09.bvh",
+                "cmuconvert-mb2-76-80/76/76_09.bvh", MB2_COMMIT, 1587,
+                note="the whole trial: 4.3 s standing, then about 1 m of backward steps, standing"),
     MocapSource("kick_cmu", "kick", "10_06", "soccer - kick ball", "10_06.bvh", "010/10_06.bvh",
-                SHARED_COMMIT, start=1.0, end=4.6,
-                note="run-up steps, a right-foot kick with a short leap off the left foot, "
-                     "landing steps (the paper's kick is left-footed)"),
-    MocapSource("backstep_cmu", "backstep", "76_11", "quick large steps backwards", "76_11_excerpt.bvh",
-                "data/076/76_11.bvh", DATA_COMMIT,
-                excerpt="frame lines 0 (T-pose) and 1, 3, ..., 293 of 514 (every second line, 60 fps): "
-                        "the trial's first 2.44 s",
-                note="0.4 s standing, then three quick backward steps (left, right, left), 1.5 m "
-                     "back with a 0.15 m drift to the left; ends as the third step lands"),
-    MocapSource("run_circle_cmu", "run_circle", "38_03", "run around in a circle", "38_03_excerpt.bvh",
-                "data/038/38_03.bvh", DATA_COMMIT,
-                excerpt="frame lines 0 (T-pose) and 1, 3, ..., 163 of 762 (every second line, 60 fps): "
-                        "the trial's first 1.35 s",
-                note="a jog at ~2 m/s (human) curving left by ~65 degrees: the first fifth of the "
-                     "circle, with short flight phases (Froude timing)"),
+                SHARED_COMMIT, 572, start=1.0, end=3.5,
+                note="run-up steps, a right-foot kick with a short leap off the left foot, the landing "
+                     "step (the paper's kick is left-footed); cut before the crossed-leg steps after it, "
+                     "which the T1's hip-roll range cannot make"),
+    MocapSource("run_circle_cmu", "run_circle", "77_12", "careful run in circle", "77_12.bvh",
+                "cmuconvert-mb2-76-80/77/77_12.bvh", MB2_COMMIT, 978,
+                note="the whole trial: about one lap of an oval, a sharp turn and a lap the other way, "
+                     "with short flights (Froude timing), then standing"),
     MocapSource("jump_cmu", "jump", "16_07", "forward jump", "16_07.bvh", "016/16_07.bvh",
-                SHARED_COMMIT, start=1.2,
+                SHARED_COMMIT, 422, start=1.2,
                 note="0-1.2 s is standing still; from 1.2 s: crouch, one two-footed forward "
                      "jump (~1.2 m), landing, standing"),
+    MocapSource("walk_to_squat_cmu", "walk_to_kneel", "139_06", "Poking Around On The Ground", "139_06.bvh",
+                "cmuconvert-mb2-136-140/139/139_06.bvh", MB2_COMMIT, 1352,
+                note="the whole trial: a few steps, then a deep squat held with several down/up phases "
+                     "(hips down 34 %), standing up at the end; the CMU stand-in for WalkToKneel, which "
+                     "no stored CMU trial has (no knee touches the floor)"),
 )
 
 
