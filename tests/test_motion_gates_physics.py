@@ -86,6 +86,18 @@ def test_contact_schedule_gate_flags_both_feet_off_outside_a_flight():
     assert not g.passed and g.value == 4.0 and "10, 11, 12, 13" in g.detail
     flight[11:13] = True  # a 2-frame planned flight: the frame before and after it are tolerated
     assert Q.gate_schedule(contact, flight).passed
+    # a run's handover without double support: left stands until frame 19, right from frame 20; the
+    # labels say both off at frame 20 (the landing foot's central-difference speed): tolerated there,
+    # but not in the middle of the left stance (frame 10)
+    stance = np.zeros((40, 2), dtype=bool)
+    stance[:20, 0], stance[20:, 1] = True, True
+    labels = stance.astype(float)
+    labels[20] = 0.0
+    none = np.zeros(40, dtype=bool)
+    assert not Q.gate_schedule(labels, none).passed and Q.gate_schedule(labels, none, stance).passed
+    labels[10] = 0.0
+    g = Q.gate_schedule(labels, none, stance)
+    assert not g.passed and g.value == 1.0 and g.detail.endswith(": 10")
 
 
 def test_schedule_round_trips_through_meta_and_maps_by_time():

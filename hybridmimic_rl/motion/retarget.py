@@ -19,7 +19,8 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
    flight;
 4. IK targets scaled to the T1, **stance feet pinned** where they landed (:mod:`.retarget_targets`);
 5. whole-body IK (:mod:`.retarget_solve`), stance soles weighted 10x, joint limits hard, feet above
-   the floor;
+   the floor; frames where the root jumps out and back by more than half the glitch limit are
+   listed in ``meta["root_spikes"]`` (:func:`~.retarget_solve.spike_frames`);
 6. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
 7. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
@@ -40,7 +41,7 @@ from .retarget_checks import check_skeleton, check_source_rate, check_trim
 from .retarget_contacts import contact_schedule, flight_frames, human_flights
 from .retarget_flight import make_flights_ballistic
 from .retarget_keypoints import BVH_TO_M, HUMAN, frame_window, human_keypoints, raw_keypoints, repair_glitches
-from .retarget_solve import ground_align, solve
+from .retarget_solve import ground_align, solve, spike_frames
 from .retarget_targets import build_targets, leg_scale, t1_dims
 from .retarget_timing import check_time_scale, time_factor_for
 
@@ -93,6 +94,7 @@ def retarget_bvh(
     tg = build_targets(kp, fps, dims, stance, scale)
     qpos = solve(tg)
     qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve)
+    spikes = spike_frames(qpos, fps)
     qpos = ground_align(qpos, stance)
     meta = {"source": motion.path, "generator": "retarget", "scale": scale, "fps": fps,
             "source_fps": src_fps, "bvh_frames": [1 + k0, 1 + k1], "bvh_frames_total": n_action,
@@ -100,7 +102,7 @@ def retarget_bvh(
             "human_flight_s": float(sum(f["s"][1] - f["s"][0] for f in flights)),
             "flights": flights, "rejected_flights": rejected,
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
-            "com_flight_correction_m": float(np.abs(delta).max()),
+            "com_flight_correction_m": float(np.abs(delta).max()), "root_spikes": spikes,
             "contact_schedule": schedule_meta(stance, flight, fps)}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, stance

@@ -11,10 +11,12 @@ out over the flight frames.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from hybridmimic_rl.math.quat_np import matrix_to_quat
 from robots.t1.constants import DEFAULT_QPOS
 
+from .glitch import ROOT_POSITION, ROOT_ROTATION, excess_steps, rotation_steps
 from .ik import FrameSpec, IKConfig, WholeBodyIK
 from .quality import kinematics
 from .synth.plan import posture_costs, yaw_pitch_quat
@@ -34,6 +36,7 @@ IK_FRAMES = {
 STANCE_COST = (2000.0, 300.0)  # sole position / orientation cost while the foot is in stance
 COM_COST = 300.0  # CoM task (the ballistic flight edit, :mod:`.retarget_flight`)
 FIRST_ITERS = 200  # iterations on the first frame (cold start)
+SPIKE_SHARE = 0.5  # a single-frame jump of more than this share of a glitch limit is reported
 SMOOTH_COST = 1.0  # temporal prior: posture task towards the previous frame
 
 
@@ -44,14 +47,13 @@ def solve(tg: dict[str, np.ndarray], iters: int = 8, com: np.ndarray | None = No
     cfg = IKConfig(frames=IK_FRAMES, posture_cost=posture_costs(), smooth_cost=SMOOTH_COST,
                    floor_geoms=("left_foot", "right_foot"), iters=iters,
                    com_cost=None if com is None else (COM_COST,) * 3)
-    q0 = ik_start(tg)
-    ik = WholeBodyIK(cfg, q0=q0)
+    ik = WholeBodyIK(cfg, q0=ik_start(tg))
     T = tg["pelvis"].shape[0]
     qp, qt = matrix_to_quat(tg["pelvis_R"]), matrix_to_quat(tg["trunk_R"])
     feet = {k: yaw_pitch_quat(tg[f"{s}_yaw"], tg[f"{s}_pitch"]) for k, s in (("lf", "l"), ("rf", "r"))}
     swing = (IK_FRAMES["lf"].position_cost, IK_FRAMES["lf"].orientation_cost)
-    out = np.empty((T, ik.model.nq))
-    for k in range(T):
+
+    def solve_at(k: int, n: int) -> np.ndarray:
         for key, pin in (("lf", tg["l_pin"][k]), ("rf", tg["r_pin"][k])):  # ramps with the pin blend
             ik.frame_tasks[key].set_position_cost(swing[0] + pin * (STANCE_COST[0] - swing[0]))
             ik.frame_tasks[key].set_orientation_cost(swing[1] + pin * (STANCE_COST[1] - swing[1]))
@@ -65,10 +67,27 @@ def solve(tg: dict[str, np.ndarray], iters: int = 8, com: np.ndarray | None = No
         c = None if com is None else com[k]
         if com is not None:
             ik.com_task.set_cost(np.full(3, COM_COST * float(com_weight[k])))
+        return ik.solve_frame(targets, com=c, iters=n)
+
+    out = np.empty((T, ik.model.nq))
+    for k in range(T):
         if k == 0:  # converge the first frame, then again with the temporal prior at that solution
-            ik.solve_frame(targets, com=c, iters=FIRST_ITERS)
-        out[k] = ik.solve_frame(targets, com=c, iters=FIRST_ITERS if k == 0 else iters)
+            solve_at(0, FIRST_ITERS)
+        out[k] = solve_at(k, FIRST_ITERS if k == 0 else iters)
     return out
+
+
+def spike_frames(qpos: np.ndarray, fps: float) -> list[int]:
+    """Single frames where the solution's root position or rotation jumps out and back (more than
+    ``SPIKE_SHARE`` of the glitch limit of :mod:`.glitch` into the frame and out of it, not on
+    the frames next to it, not at the clip's ends); reported in the clip's meta. (Solving such a
+    frame again from its neighbours' mean gives the same solution on the library's clips: it is
+    the optimum of that frame's targets, e.g. a lift-off the foot target makes abruptly.)"""
+    R = Rotation.from_quat(qpos[:, [4, 5, 6, 3]]).as_matrix()
+    jump = (excess_steps(np.diff(qpos[:, :3], axis=0)) > SPIKE_SHARE * ROOT_POSITION.at(fps)) | (
+        excess_steps(rotation_steps(R)) > SPIKE_SHARE * ROOT_ROTATION.at(fps))
+    return [k for k in range(2, qpos.shape[0] - 2)
+            if jump[k - 1] and jump[k] and not jump[k - 2] and not jump[k + 1]]
 
 
 def ik_start(tg: dict[str, np.ndarray]) -> np.ndarray:
@@ -86,3 +105,4 @@ def ground_align(qpos: np.ndarray, stance: np.ndarray) -> np.ndarray:
     out = qpos.copy()
     out[:, 2] -= ref
     return out
+

@@ -33,7 +33,8 @@ from .retarget_contacts import foot_heights
 from .retarget_keypoints import frame_from_axes
 
 TOE_EDGE = 0.1115  # m, foot-box half length (sole site to toe/heel edge)
-BLEND = 4  # frames over which stance pinning fades in/out
+BLEND = 4  # frames over which stance pinning fades in/out (position)
+BLEND_TURN = 8  # frames over which the pinned heading and pitch fade into the human foot's after lift-off
 LAND_FRAMES = 3  # frames at the start of a stance that set where the foot is pinned
 SWING_CLEAR = 0.012  # m, lowest foot point above the floor in swing (the clip labels contact below 7 mm)
 CLEAR_SMOOTH = 5  # frames: moving average of the human foot clearance (the toe tip is a noisy keypoint)
@@ -99,10 +100,12 @@ def min_jerk(x: np.ndarray) -> np.ndarray:
     return x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
 
 
-def neighbour_stances(st: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def neighbour_stances(st: np.ndarray, after_lift: int = BLEND
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per frame: the last stance frame at or before it and the first at or after it (``-1``:
-    none), and their pin weights: 1 inside a stance, fading with a minimum-jerk ramp over
-    ``BLEND`` frames away from it; where both fade in, they are scaled to sum to at most 1."""
+    none), and their pin weights: 1 inside a stance, fading with a minimum-jerk ramp away from
+    it, over ``after_lift`` frames after a stance and ``BLEND`` frames before one; where both
+    fade in, they are scaled to sum to at most 1."""
     T = st.shape[0]
     k = np.arange(T)
     idx = np.flatnonzero(st)
@@ -112,7 +115,7 @@ def neighbour_stances(st: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     prev = np.where(pos > 0, idx[np.clip(pos - 1, 0, idx.size - 1)], -1)
     pos = np.searchsorted(idx, k, side="left")
     nxt = np.where(pos < idx.size, idx[np.clip(pos, 0, idx.size - 1)], -1)
-    w_prev = np.where(prev >= 0, 1.0 - min_jerk((k - prev) / (BLEND + 1.0)), 0.0)
+    w_prev = np.where(prev >= 0, 1.0 - min_jerk((k - prev) / (after_lift + 1.0)), 0.0)
     w_next = np.where((nxt >= 0) & (nxt != prev), 1.0 - min_jerk((nxt - k) / (BLEND + 1.0)), 0.0)
     total = w_prev + w_next
     scale = np.where(total > 1.0, 1.0 / np.maximum(total, 1e-12), 1.0)
@@ -134,7 +137,8 @@ def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.nd
     In a stance the toe edge of the foot box stays where the foot landed, on the floor, at the
     landing heading; the foot is flat, or rolls about that edge (heel up) as far as the human
     foot pitches up from its stance median (toe-off). Outside a stance the pinned poses of the
-    stance frames before and after blend into the human foot's pose over ``BLEND`` frames."""
+    stance frames before and after blend into the human foot's pose over ``BLEND`` frames (its
+    heading and pitch over ``BLEND_TURN`` frames after a lift-off)."""
     foot_v = kp[f"{s}_toe"] - kp[f"{s}_ankle"]
     fwd = np.cross(kp[f"{s}_foot_left"], [0.0, 0.0, 1.0])
     yaw = np.unwrap(np.arctan2(fwd[:, 1], fwd[:, 0]))
@@ -154,12 +158,14 @@ def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.nd
         pin_yaw[a:b], pin_pitch[a:b] = y, p
     prev, nxt, wp, wn = neighbour_stances(st)
     w = wp + wn
-    out_sole, out_pitch, out_yaw = (1 - w)[:, None] * sole, (1 - w) * pitch, (1 - w) * yaw
+    out_sole = (1 - w)[:, None] * sole
     for j, wj in ((prev, wp), (nxt, wn)):
-        jj = np.maximum(j, 0)
-        out_sole = out_sole + wj[:, None] * pin_sole[jj]
-        out_pitch = out_pitch + wj * pin_pitch[jj]
-        out_yaw = out_yaw + wj * pin_yaw[jj]
+        out_sole = out_sole + wj[:, None] * pin_sole[np.maximum(j, 0)]
+    prev, nxt, vp, vn = neighbour_stances(st, BLEND_TURN)  # after lift-off the foot turns gently
+    out_pitch, out_yaw = (1 - vp - vn) * pitch, (1 - vp - vn) * yaw
+    for j, vj in ((prev, vp), (nxt, vn)):
+        out_pitch = out_pitch + vj * pin_pitch[np.maximum(j, 0)]
+        out_yaw = out_yaw + vj * pin_yaw[np.maximum(j, 0)]
     # keep the pitched foot box above the floor (its toe/heel edge sits TOE_EDGE from the sole) by
     # as much as the human foot clears it, at least SWING_CLEAR once clear of the stance blend
     floor = TOE_EDGE * np.abs(np.sin(out_pitch)) + np.maximum(clear, SWING_CLEAR) * (1 - w)

@@ -46,7 +46,7 @@ def run_gates(
     if speed:
         out.append(gate_joint_speed(qpos, fps))
     if schedule is not None:
-        out.append(gate_schedule(contact, schedule[1]))
+        out.append(gate_schedule(contact, schedule[1], schedule[0]))
     if flight:
         mask = flight_mask(kin, contact) if schedule is None else schedule[1]
         found = flights(kin.com[:, 2], mask, fps, glitch_frames(glitches, T))

@@ -13,8 +13,9 @@ labels (foot low and slow).
 * ``foot_hover``: on every stance frame the lowest point of the foot box is at most ``HOVER_MAX``
   above the floor (penetration is the ``floor_penetration`` gate's).
 * ``contact_schedule`` (clips with a schedule): no frame has both feet labelled off outside the
-  schedule's flights (or the frame just before / after one). A walk has no flight, so no such
-  frame at all.
+  schedule's flights (the frame before / after a flight, and a one-frame handover between the
+  feet without double support, excepted: :func:`gate_schedule`). A walk has no flight and always
+  a foot down, so no such frame at all.
 """
 
 from __future__ import annotations
@@ -85,12 +86,21 @@ def gate_hover(kin: Kinematics, stance: np.ndarray) -> GateResult:
                       f"m lowest foot point in stance (foot {foot}, frame {k})")
 
 
-def gate_schedule(contact: np.ndarray, flight: np.ndarray) -> GateResult:
-    """Frames with both feet labelled off that are not flights of the schedule, nor next to one
-    (the labeller's central-difference speed marks the last stance frame before a take-off and
-    the first after a landing as moving), must be none."""
-    near = flight | np.r_[flight[1:], False] | np.r_[False, flight[:-1]]
-    off = (np.asarray(contact) <= 0.5).all(axis=1) & ~near
+def near(mask: np.ndarray) -> np.ndarray:
+    """``mask`` grown by one frame on each side."""
+    return mask | np.r_[mask[1:], False] | np.r_[False, mask[:-1]]
+
+
+def gate_schedule(contact: np.ndarray, flight: np.ndarray, stance: np.ndarray | None = None) -> GateResult:
+    """Frames with both feet labelled off must be flights of the schedule, or next to one, or a
+    handover where one foot's stance ends and the other's begins within a frame (a run without
+    double support): there the labeller's central-difference speed marks the last stance frame
+    before a lift-off and the first after a touch-down as moving."""
+    tolerated = near(flight)
+    if stance is not None:
+        edge = [near(np.r_[False, np.diff(stance[:, f].astype(np.int8)) != 0]) for f in range(2)]
+        tolerated |= edge[0] & edge[1]
+    off = (np.asarray(contact) <= 0.5).all(axis=1) & ~tolerated
     frames = np.flatnonzero(off)
     shown = ", ".join(str(int(k)) for k in frames[:8]) + (" ..." if frames.size > 8 else "")
     detail = "frames with both feet labelled off outside the schedule's flights"
