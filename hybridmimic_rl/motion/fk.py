@@ -59,20 +59,24 @@ def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) ->
 BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
 
 
+CONTACT_TIE = 1e-3  # m: box corners this close to the lowest one touch the floor together
+
+
 def contact_point_velocity(corners: np.ndarray, dt: float) -> np.ndarray:
-    """``(T, 2, 3)`` velocity of each foot's contact point: the corner of the foot box that is
-    lowest at that frame, differenced like :func:`finite_diff` (central, one-sided at the ends).
-    For a flat foot it is the sole's velocity; a foot rolling about its toe edge has a still
-    contact point."""
+    """``(T, 2, 3)`` velocity of each foot's contact point: of the box corners within
+    ``CONTACT_TIE`` of the lowest one at that frame, the one that moves least (differenced like
+    :func:`finite_diff`: central, one-sided at the ends). For a flat foot it is the sole's
+    velocity; a foot rolling about its toe edge has a still contact point (the toe corners), also
+    on the frame where its heel starts to rise."""
     T = corners.shape[0]
-    low = np.argmin(corners[..., 2], axis=2)  # (T, 2)
     k = np.arange(T)
     prev, nxt = np.maximum(k - 1, 0), np.minimum(k + 1, T - 1)
-    out = np.empty((T, 2, 3))
-    for foot in range(2):
-        j = low[:, foot]
-        out[:, foot] = (corners[nxt, foot, j] - corners[prev, foot, j]) / ((nxt - prev)[:, None] * dt)
-    return out
+    vel = (corners[nxt] - corners[prev]) / ((nxt - prev)[:, None, None, None] * dt)  # (T, 2, 8, 3)
+    z = corners[..., 2]
+    touching = z <= z.min(axis=2, keepdims=True) + CONTACT_TIE
+    speed = np.where(touching, np.linalg.norm(vel, axis=-1), np.inf)
+    pick = np.argmin(speed, axis=2)  # (T, 2)
+    return np.take_along_axis(vel, pick[..., None, None], axis=2)[:, :, 0]
 
 
 def forward_kinematics(

@@ -34,7 +34,7 @@ CONTACT_HEIGHT = 0.03  # m (human) above the foot's local floor
 CONTACT_SPEED = 0.25  # m/s (human), horizontal speed of the slower of ankle and toe
 CONTACT_SPEED_REL = 0.15  # ... or this share of the hips' horizontal speed, if larger (running)
 MIN_STANCE = 3  # frames
-MIN_SWING_S = 0.08  # s: a shorter swing between two stances of a foot is a shuffle, merged into one stance
+MIN_SWING_S = 0.12  # s: a shorter swing between two stances of a foot is a shuffle, merged into one stance
 TAKE_OFF_HEIGHT = 0.015  # m (human): both feet this far up next to a flight belong to it
 FLIGHT_CLEARANCE = 0.05  # m (human): both feet this far above their local floor = airborne
 FILL_SPEED = 1.0  # m/s (human): a foot faster than this is not standing
