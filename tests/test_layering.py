@@ -30,13 +30,6 @@ CLI_MODULES = {
     "train", "play", "export", "hybridmimic_rl.rl.train_cli", "hybridmimic_rl.rl.play_cli",
     "hybridmimic_rl.eval.sim2sim",  # the sim2sim command line; its library is eval.sim2sim_eval
 }  # fmt: skip
-# Import circles that exist today and are being removed in another branch (the motion tools'
-# library <-> command-line pairs). The no-cycle test tolerates exactly these, nothing else, and
-# fails once one of them is gone so that its entry is removed too: empty this when they are fixed.
-KNOWN_MOTION_CYCLES: frozenset[frozenset[str]] = frozenset({
-    frozenset({"hybridmimic_rl.motion.importers", "hybridmimic_rl.motion.importers_cli"}),
-    frozenset({"hybridmimic_rl.motion.retarget", "hybridmimic_rl.motion.retarget_cli"}),
-})  # fmt: skip
 
 
 def package_of(module: str) -> str | None:
@@ -150,14 +143,11 @@ def test_module_respects_the_layering(module):
 
 
 def test_no_two_modules_import_each_other():
-    """No import circle of any length, imports inside functions included; only the listed motion
-    pairs are tolerated, and each of them must still be a circle (else remove it from the list)."""
+    """No import circle of any length, imports inside functions included (each library module
+    stands alone; its command line imports it, never the reverse)."""
     graph = import_graph(MODULES)
     cycles = import_cycles(graph)
-    new = [c for c in cycles if c not in KNOWN_MOTION_CYCLES]
-    assert not new, "import circles: " + " | ".join(describe_cycle(graph, c) for c in new)
-    gone = [sorted(c) for c in KNOWN_MOTION_CYCLES if c not in cycles]
-    assert not gone, f"KNOWN_MOTION_CYCLES lists {gone}, no longer a circle: remove it from the list"
+    assert not cycles, "import circles: " + " | ".join(describe_cycle(graph, c) for c in cycles)
 
 
 def test_the_cycle_check_sees_a_circle(tmp_path):
