@@ -323,6 +323,12 @@ def test_plots_and_time_to(chunked, tmp_path, capsys):
     assert time_to(np.arange(5.0), np.array([nan, 0.2, 0.6, 0.4, 0.9]), 0.5) == 2.0
     assert time_to(np.arange(3.0), np.array([3.0, 2.0, 1.0]), 0.5, above=False) is None
     assert trailing_mean(np.array([1.0, nan, 3.0, 5.0]), 2).tolist() == [1.0, 1.0, 3.0, 4.0]
+    # a trailing window counts once it is full (falls 9, 8, 7, ...: trailing means over 3 are 9 at
+    # iteration 1, 8.5 at 2, 8 at 3): "<9" holds from iteration 1 on, but counts at 3 (192 steps)
+    args = [str(hyb), "--out", str(out), "--smooth", "3", "--time-to", "falls_per_1k_steps<9"]
+    assert plot_main(args) == 0
+    line = "falls_per_1k_steps<9 | h (T1-Walk-Hybrid): 0.03 min of training, 192 env steps"
+    assert line in capsys.readouterr().out
     assert plot_main([str(hyb), "--out", str(out), "--time-to", "nope>1"]) == 2
     assert "no run has column 'nope'" in capsys.readouterr().err
 

@@ -201,7 +201,9 @@ def plot_success(groups: dict[str, list[dict]], path: Path) -> Path:
 def time_to_lines(
     runs: list[dict], groups: dict[str, list[dict]], conditions: list[str], smooth: int
 ) -> list[str]:
-    """One line per (condition, run or report group): when the threshold is first crossed."""
+    """One line per (condition, run or report group): when the threshold is first crossed. For a
+    run, the column's trailing mean over ``smooth`` iterations counts from the first full window
+    (iteration ``smooth``) on: the first iterations (no episode ended yet: 0 falls) never count."""
     lines = []
     for text in conditions:
         col, above, thr = parse_condition(text)
@@ -212,6 +214,7 @@ def time_to_lines(
                 continue
             hits += 1
             y = trailing_mean(m[col], smooth)
+            y[: max(smooth, 1) - 1] = np.nan  # a full window only: the first iterations say nothing
             wall, steps = time_to(m["wall_s"], y, thr, above), time_to(m["env_steps"], y, thr, above)
             when = "never" if wall is None else f"{wall / 60:.2f} min of training, {steps:,.0f} env steps"
             lines.append(f"{text} | {r['label']}: {when}")
