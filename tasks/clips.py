@@ -32,7 +32,7 @@ from hybridmimic_rl.motion.motion_set import read_set_file as _read_set_file
 
 CLIPS_ENV_VAR = "HYBRIDMIMIC_CLIPS"
 # CLIP_SUFFIXES: the files ``load_motion`` reads directly (BVH needs retargeting first)
-RETARGET_CMD = "python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT"
+RETARGET_CMD = "python -m hybridmimic_rl.motion.retarget_cli DIR_IN DIR_OUT"
 _STEM = re.compile(r"[A-Za-z0-9]+(?:[_\-. ]+[A-Za-z0-9]+)*")
 
 

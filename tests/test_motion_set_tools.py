@@ -119,7 +119,7 @@ def test_sim2sim_per_clip_table_and_one_clip_of_the_set(set_run, tmp_path):
     from hybridmimic_rl.eval import per_clip
     from hybridmimic_rl.eval.inputs import Sim2SimError, load_inputs
     from hybridmimic_rl.eval.shifts import ShiftCfg
-    from hybridmimic_rl.eval.sim2sim import Sim2SimCfg
+    from hybridmimic_rl.eval.sim2sim_eval import Sim2SimCfg
 
     exp = str(tmp_path / "exp")
     cfg = Sim2SimCfg(runs=1, steps=5, device="cpu", export_dir=exp, shifts=ShiftCfg(names=()))
@@ -136,6 +136,40 @@ def test_sim2sim_per_clip_table_and_one_clip_of_the_set(set_run, tmp_path):
         load_inputs(set_run.last_saved, None)
     with pytest.raises(Sim2SimError, match="not a clip of the set 'duo'"):
         load_inputs(set_run.last_saved, "walk")
+
+
+def test_a_set_checkpoint_is_checked_before_any_rollout(set_run, set_file, tmp_path, capsys, monkeypatch):
+    """sim2sim without --motion plans every clip of the set before the first rollout: ``--steps``
+    past the short clip is one line naming that clip, nothing exported or written; track loads
+    every clip of the set before its env: a set with a clip that is gone is one line naming it,
+    no env built, no report."""
+    from hybridmimic_rl.envs import mimic_env
+    from hybridmimic_rl.eval import sim2sim, track
+
+    def no_env(*_args, **_kw):
+        raise AssertionError("an env was built before every input was checked")
+
+    monkeypatch.setattr(mimic_env, "MimicEnv", no_env)
+    s2s = tmp_path / "s2s"
+    exp, out = s2s / "exp", s2s / "report.json"
+    args = ["--checkpoint", str(set_run.last_saved), "--runs", "1", "--shift", "none", "--device", "cpu",
+            "--steps", "40", "--export-dir", str(exp), "--out", str(out)]  # fmt: skip
+    assert sim2sim.main(args) == 2  # 40 steps fit the 1.2 s clip, not the 0.6 s one
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("sim2sim: error: clip 'short' of the set 'duo': --steps 40 runs past"), err
+    assert not s2s.exists()
+    ck = torch.load(set_run.last_saved, weights_only=True)
+    gone = tmp_path / "gone.yaml"
+    gone.write_text(f"name: gone\nclips: [{set_file.parent / 'long.npz'}, {tmp_path / 'lost.npz'}]\n")
+    ck["infos"]["env_cfg"]["command"]["motion"] = str(gone)
+    torch.save(ck, tmp_path / "gone.pt")
+    report = tmp_path / "track.json"
+    assert track.main(["--checkpoint", str(tmp_path / "gone.pt"), "--episodes", "2", "--device", "cpu",
+                       "--out", str(report)]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("track: error: ") and "lost" in err[0], err
+    assert not report.exists()
 
 
 # ---------------------------------------------------------------- sequences: play and deploy

@@ -1,15 +1,19 @@
 """Inputs of the sim-to-sim evaluation: the checkpoint, the clip both rollouts use (the training
-clip unless allowed otherwise), the clip against the exported policy's robot, the clip length."""
+clip unless allowed otherwise; for a checkpoint trained on a motion set, one clip of the set:
+:func:`set_member`), the clip against the exported policy's robot, the clip length."""
 
 from __future__ import annotations
 
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
 
+from hybridmimic_rl.rl.preflight import InputError
 
-class Sim2SimError(ValueError):
+
+class Sim2SimError(InputError):
     """Bad input to the evaluation (checkpoint, clip, option); the message names it."""
 
 
@@ -22,9 +26,12 @@ def same_clip(a, b) -> bool:
     )
 
 
-def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False):
+def load_inputs(
+    ckpt_path: str | Path, motion: str | None, allow_other_motion: bool = False, ckpt: dict | None = None
+):
     """Checkpoint + the clip both rollouts use, and whether that clip is the training clip
-    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare).
+    (``True`` / ``False`` / ``None``: the training clip cannot be loaded to compare). ``ckpt``:
+    the checkpoint already loaded from ``ckpt_path`` (else it is loaded here).
 
     Errors (naming the file) for a bad checkpoint, an unloadable clip, and a ``motion`` that
     differs from the checkpoint's training clip unless ``allow_other_motion``."""
@@ -32,12 +39,10 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
     from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
 
     try:
-        ckpt = load_checkpoint(ckpt_path)
+        ckpt = ckpt if ckpt is not None else load_checkpoint(ckpt_path)
     except CheckpointError as e:
         raise Sim2SimError(str(e)) from e
     trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
-    from hybridmimic_rl.eval.per_clip import set_member
-
     member = set_member(ckpt, ckpt_path, motion, allow_other_motion)  # trained on a motion set
     if member is not None:
         return ckpt, member[0], member[1], True
@@ -45,7 +50,7 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
         raise Sim2SimError(f"checkpoint {ckpt_path} names no motion (env_cfg.command.motion); pass --motion")
     try:
         trained_clip = load_motion(trained) if trained is not None else None
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
         if motion is None:
             raise Sim2SimError(
                 f"the checkpoint's training clip {trained!r} cannot be loaded: {e}; pass --motion"
@@ -55,7 +60,7 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
         return ckpt, trained_clip, str(trained), True
     try:
         clip = load_motion(motion)
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
         raise Sim2SimError(f"motion clip {motion!r} cannot be loaded: {e}") from e
     same = None if trained_clip is None else same_clip(clip, trained_clip)
     if same is False and not allow_other_motion:
@@ -64,6 +69,52 @@ def load_inputs(ckpt_path: str | Path, motion: str | None, allow_other_motion: b
             f"({trained!r}); pass --allow-other-motion to evaluate on another clip"
         )
     return ckpt, clip, str(motion), same
+
+
+def set_of_checkpoint(ckpt: dict):
+    """The :class:`~hybridmimic_rl.motion.motion_set.MotionSet` a checkpoint was trained on when
+    that is a set of two or more clips, else None (a clip, or a set that cannot be read)."""
+    from hybridmimic_rl.motion.motion_set import MotionSetError, resolve_motion_set
+
+    trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
+    if trained is None:
+        return None
+    try:
+        mset = resolve_motion_set(str(trained))
+    except MotionSetError:
+        return None  # not readable here: load_inputs reports the training clip as unverified
+    return None if mset.is_single else mset
+
+
+def set_member(ckpt: dict, ckpt_path, motion: str | None, allow_other_motion: bool = False):
+    """For a checkpoint trained on a set: ``(clip, name)`` of the set's clip ``motion`` (loaded as
+    in training: its entry's rate); None when the checkpoint was trained on one clip, or when
+    ``motion`` is another clip and ``allow_other_motion``. A :class:`Sim2SimError` for no
+    ``motion`` (one clip is evaluated at a time) and for another clip without
+    ``allow_other_motion``."""
+    from hybridmimic_rl.motion.library import load_motion
+
+    mset = set_of_checkpoint(ckpt)
+    if mset is None:
+        return None
+    if motion is None:
+        raise Sim2SimError(
+            f"checkpoint {ckpt_path} was trained on the motion set {mset.name!r} ({', '.join(mset.names)}): "
+            "evaluate one clip with --motion CLIP, or run without --motion for the per-clip table"
+        )
+    hit = next((e for e in mset.entries if motion in (e.name, e.motion)), None)
+    if hit is None:
+        if allow_other_motion:
+            return None
+        raise Sim2SimError(
+            f"clip mismatch: --motion {motion!r} is not a clip of the set {mset.name!r} checkpoint "
+            f"{ckpt_path} was trained on ({', '.join(mset.names)}); pass --allow-other-motion to "
+            "evaluate on another clip"
+        )
+    try:
+        return load_motion(hit.motion, fps_out=hit.fps), hit.name
+    except (OSError, ValueError, KeyError) as e:
+        raise Sim2SimError(f"clip {hit.name!r} of the set {mset.name!r} cannot be loaded: {e}") from e
 
 
 def check_clip(clip, meta: dict, name: str) -> None:

@@ -2,29 +2,70 @@
 
 * ``python -m hybridmimic_rl.eval.track --checkpoint CKPT`` on a checkpoint trained on a set runs
   ``--episodes`` episodes *per clip* in one batched env (each env tracks one clip of the set:
-  :func:`spread_starts`), the spread and from-phase-0 sets as for one clip. The report's top-level
-  fields are over all episodes of all clips; ``per_clip`` (:func:`track_report`) has one row per
-  clip with the same fields, and the command prints them as a table (:func:`print_track_table`).
+  :func:`spread_starts`, drawn by :class:`SpreadStarts`), the spread and from-phase-0 sets as for
+  one clip. ``plan_track`` loads and checks every clip of the set before the env is built. The
+  report's top-level fields are over all episodes of all clips; ``per_clip``
+  (:func:`track_report`) has one row per clip with the same fields, and the command prints them as
+  a table (:func:`print_track_table`).
 * ``python -m hybridmimic_rl.eval.sim2sim --checkpoint CKPT`` on a set checkpoint (no ``--motion``)
-  runs the whole sim-to-sim evaluation once per clip (:func:`sim2sim_per_clip`: the Play twin and
-  ``--runs`` deploy runs on that clip, the same shifts and seeds for every clip) and writes one
-  report with a ``per_clip`` table of the five metrics (mean ± std) and the successes;
-  ``--motion CLIP`` evaluates one clip of the set (:func:`set_member`: a clip of the training set
-  is a training clip).
+  runs the whole sim-to-sim evaluation once per clip: :func:`plan_per_clip` checks every clip's
+  evaluation (:func:`~hybridmimic_rl.eval.sim2sim_eval.plan_evaluation`) before any rollout,
+  :func:`run_per_clip` runs them (:func:`~hybridmimic_rl.eval.sim2sim_eval.run_evaluation`: the
+  Play twin and ``--runs`` deploy runs on that clip, the same shifts and seeds for every clip) and
+  returns one report with a ``per_clip`` table of the five metrics (mean ± std) and the successes
+  (:func:`write_per_clip`: JSON, ``.md``, ``.csv``); ``--motion CLIP`` evaluates one clip of the
+  set (:func:`hybridmimic_rl.eval.inputs.set_member`: a clip of the training set is a training
+  clip). ``--table`` with a set checkpoint and no ``--motion`` is refused in one line asking for
+  ``--motion CLIP`` (a Table V cell is one clip).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import torch
+
+from hybridmimic_rl.eval.inputs import Sim2SimError, set_of_checkpoint
 from hybridmimic_rl.eval.report import COLUMNS, fmt
 
 TRACK_FIELDS = ("success_rate", "success_rate_from_start", "body_pos_err_m", "anchor_pos_err_m",
                 "anchor_ori_err_rad", "mean_time_to_fall_s")  # fmt: skip
+
+
+class SpreadStarts:
+    """Stands in for MimicEnv's :class:`~hybridmimic_rl.envs.commands.AdaptiveSampler`: every reset
+    draws ``phases`` (one start phase per env, s) on ``clips`` (one clip of the set per env; None:
+    clip 0); no adaptation."""
+
+    def __init__(self, phases: torch.Tensor, clips: torch.Tensor | None = None) -> None:
+        self.phases, self.clips = phases, clips
+
+    def draw(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if k != self.phases.shape[0]:
+            raise ValueError(f"SpreadStarts holds {self.phases.shape[0]} phases, {k} requested")
+        clips = torch.zeros_like(self.phases, dtype=torch.long) if self.clips is None else self.clips
+        return clips.clone(), self.phases.clone()
+
+    def update(self, *_args: Any) -> None:
+        """Failure statistics are not collected: the start phases are fixed."""
+
+    def entropy(self) -> torch.Tensor:
+        return torch.ones((), device=self.phases.device)
+
+    def clip_probabilities(self) -> torch.Tensor:
+        """Share of the envs on each clip (the per-clip statistics of a set read it)."""
+        n = int(self.clips.max()) + 1 if self.clips is not None else 1
+        clips = self.clips if self.clips is not None else torch.zeros_like(self.phases, dtype=torch.long)
+        return torch.bincount(clips, minlength=n).float() / clips.numel()
+
+    def clip_failures(self) -> torch.Tensor:
+        return torch.zeros_like(self.clip_probabilities())
 
 
 def clips_note(clips) -> str:
@@ -93,76 +134,60 @@ def print_track_table(report: dict) -> None:
 
 
 # ------------------------------------------------------------------ sim-to-sim per clip
-def set_of_checkpoint(ckpt: dict):
-    """The :class:`~hybridmimic_rl.motion.motion_set.MotionSet` a checkpoint was trained on when
-    that is a set of two or more clips, else None (a clip, or a set that cannot be read)."""
-    from hybridmimic_rl.motion.motion_set import MotionSetError, resolve_motion_set
+@dataclass
+class SetPlan:
+    """A checked per-clip sim-to-sim evaluation of a set checkpoint (:func:`plan_per_clip`): one
+    checked :class:`~hybridmimic_rl.eval.sim2sim_eval.Plan` per clip; nothing run or written yet."""
 
-    trained = ckpt["infos"]["env_cfg"].get("command", {}).get("motion")
-    if trained is None:
-        return None
+    ckpt_path: Path
+    motion_set: str
+    plans: dict[str, Any]  # clip name -> sim2sim_eval.Plan (cfg.motion = that clip)
+
+
+def plan_per_clip(ckpt_path: str | Path, cfg) -> SetPlan:
+    """:func:`~hybridmimic_rl.eval.sim2sim_eval.plan_evaluation` of every clip of the checkpoint's
+    set (``cfg.motion`` set to each clip in turn), all before any rollout; a
+    :class:`~hybridmimic_rl.eval.inputs.Sim2SimError` for a checkpoint that was not trained on a
+    set of two or more clips, or the first problem, naming its clip."""
+    from hybridmimic_rl.eval.preflight import check_policy_checkpoint
+    from hybridmimic_rl.eval.sim2sim_eval import plan_evaluation
+    from hybridmimic_rl.rl.preflight import InputError
+
     try:
-        mset = resolve_motion_set(str(trained))
-    except MotionSetError:
-        return None  # not readable here: load_inputs reports the training clip as unverified
-    return None if mset.is_single else mset
-
-
-def set_member(ckpt: dict, ckpt_path, motion: str | None, allow_other_motion: bool = False):
-    """For a checkpoint trained on a set: ``(clip, name)`` of the set's clip ``motion`` (loaded as
-    in training: its entry's rate); None when the checkpoint was trained on one clip, or when
-    ``motion`` is another clip and ``allow_other_motion``. A
-    :class:`~hybridmimic_rl.eval.inputs.Sim2SimError` for no ``motion`` (one clip is evaluated at
-    a time) and for another clip without ``allow_other_motion``."""
-    from hybridmimic_rl.eval.inputs import Sim2SimError
-    from hybridmimic_rl.motion.library import load_motion
-
+        ckpt, _ = check_policy_checkpoint(ckpt_path)
+    except InputError as e:
+        raise Sim2SimError(str(e)) from None
     mset = set_of_checkpoint(ckpt)
     if mset is None:
-        return None
-    if motion is None:
-        raise Sim2SimError(
-            f"checkpoint {ckpt_path} was trained on the motion set {mset.name!r} ({', '.join(mset.names)}): "
-            "evaluate one clip with --motion CLIP, or run without --motion for the per-clip table"
-        )
-    hit = next((e for e in mset.entries if motion in (e.name, e.motion)), None)
-    if hit is None:
-        if allow_other_motion:
-            return None
-        raise Sim2SimError(
-            f"clip mismatch: --motion {motion!r} is not a clip of the set {mset.name!r} checkpoint "
-            f"{ckpt_path} was trained on ({', '.join(mset.names)}); pass --allow-other-motion to "
-            "evaluate on another clip"
-        )
-    try:
-        return load_motion(hit.motion, fps_out=hit.fps), hit.name
-    except (OSError, ValueError, KeyError) as e:
-        raise Sim2SimError(f"clip {hit.name!r} of the set {mset.name!r} cannot be loaded: {e}") from e
+        raise Sim2SimError(f"checkpoint {ckpt_path} was not trained on a motion set of two or more clips")
+    plans = {}
+    for name in mset.names:
+        try:
+            plans[name] = plan_evaluation(ckpt_path, dataclasses.replace(cfg, motion=name))
+        except Sim2SimError as e:
+            raise Sim2SimError(f"clip {name!r} of the set {mset.name!r}: {e}") from None
+    return SetPlan(Path(ckpt_path), mset.name, plans)
+
+
+def run_per_clip(plan: SetPlan, cfg, log=print) -> dict:
+    """:func:`~hybridmimic_rl.eval.sim2sim_eval.run_evaluation` of each clip's plan (the exports
+    are shared); a report with every clip's report and the table."""
+    from hybridmimic_rl.eval.sim2sim_eval import run_evaluation
+
+    reports = {}
+    for name, p in plan.plans.items():
+        log(f"[sim2sim] clip {name} of the set {plan.motion_set!r}")
+        reports[name] = run_evaluation(p, dataclasses.replace(cfg, motion=name), log)[0]
+    rows = [sim2sim_row(name, r) for name, r in reports.items()]
+    return {"format": "hybridmimic-sim2sim-set-1", "checkpoint": str(plan.ckpt_path),
+            "motion_set": plan.motion_set, "clips": list(plan.plans), "per_clip": rows, "reports": reports,
+            "markdown": sim2sim_table(rows)}  # fmt: skip
 
 
 def sim2sim_per_clip(ckpt_path: str | Path, cfg, log=print) -> dict:
-    """The sim-to-sim evaluation once per clip of the checkpoint's set (``cfg.motion`` set to each
-    clip in turn; the exports are shared); a report with every clip's report and the table."""
-    import dataclasses
-
-    from hybridmimic_rl.eval.inputs import Sim2SimError
-    from hybridmimic_rl.eval.sim2sim import evaluate
-    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
-
-    try:
-        mset = set_of_checkpoint(load_checkpoint(ckpt_path))
-    except CheckpointError as e:
-        raise Sim2SimError(str(e)) from e
-    if mset is None:
-        raise Sim2SimError(f"checkpoint {ckpt_path} was not trained on a motion set of two or more clips")
-    reports = {}
-    for name in mset.names:
-        log(f"[sim2sim] clip {name} of the set {mset.name!r}")
-        reports[name] = evaluate(ckpt_path, dataclasses.replace(cfg, motion=name), log)
-    rows = [sim2sim_row(name, r) for name, r in reports.items()]
-    return {"format": "hybridmimic-sim2sim-set-1", "checkpoint": str(ckpt_path), "motion_set": mset.name,
-            "clips": list(mset.names), "per_clip": rows, "reports": reports,
-            "markdown": sim2sim_table(rows)}  # fmt: skip
+    """:func:`plan_per_clip` then :func:`run_per_clip`: the sim-to-sim evaluation once per clip of
+    the checkpoint's set."""
+    return run_per_clip(plan_per_clip(ckpt_path, cfg), cfg, log)
 
 
 def sim2sim_row(name: str, report: dict) -> dict:
@@ -204,21 +229,17 @@ def is_set_checkpoint(ckpt_path: str | Path) -> bool:
         return False
 
 
-def sim2sim_main(ckpt_path: str, cfg, out: str | None, markdown: bool) -> int:
-    """``eval.sim2sim --checkpoint`` of a set checkpoint: the per-clip report (JSON, default
-    ``<checkpoint dir>/sim2sim_per_clip.json``), ``.md`` and ``.csv`` tables beside it."""
+def per_clip_files(out: Path) -> tuple[Path, Path, Path]:
+    """The JSON report and the ``.md`` and ``.csv`` tables beside it."""
+    return out, out.with_suffix(".md"), out.with_suffix(".csv")
+
+
+def write_per_clip(out: Path, report: dict) -> tuple[Path, Path, Path]:
+    """Write a :func:`run_per_clip` report: the JSON (without the Markdown) and the two tables."""
     from hybridmimic_rl.eval.report import atomic_write_json
 
-    report = sim2sim_per_clip(ckpt_path, cfg)
-    path = Path(out) if out else Path(ckpt_path).parent / "sim2sim_per_clip.json"
-    atomic_write_json(path, {k: v for k, v in report.items() if k != "markdown"})
-    path.with_suffix(".md").write_text(report["markdown"] + "\n")
-    path.with_suffix(".csv").write_text(sim2sim_csv(report["per_clip"]))
-    if markdown:
-        for name, r in report["reports"].items():
-            from hybridmimic_rl.eval.report import markdown_table
-
-            print(f"\nclip {name}:\n" + markdown_table(r))
-    print(report["markdown"])
-    print(f"[sim2sim] wrote {path}, {path.with_suffix('.md')}, {path.with_suffix('.csv')}")
-    return 0
+    js, md, csv_path = per_clip_files(Path(out))
+    atomic_write_json(js, {k: v for k, v in report.items() if k != "markdown"})
+    md.write_text(report["markdown"] + "\n")
+    csv_path.write_text(sim2sim_csv(report["per_clip"]))
+    return js, md, csv_path

@@ -1,7 +1,11 @@
 """Tracking evaluation of a trained checkpoint in its own task: success rate, errors, time to a fall.
 
 ``python -m hybridmimic_rl.eval.track --checkpoint CKPT [--episodes 64] [--device cpu|cuda]
-[--backend mjc|warp] [--gpu CARD] [--env key=value ...] [--out docs/results/<task>.json]``
+[--backend mjc|warp] [--gpu CARD] [--env key=value ...] [--out docs/results/<task>.json]
+[--import MODULE]``
+
+Every input is checked before an env is built (:func:`plan_track`; the ``--out`` path too): a
+bad one is one line ``track: error: ...`` on stderr, exit code 2, nothing written.
 
 The checkpoint's training task (its env config as trained: actions, controller, observation
 history, clip, termination thresholds) with the early terminations ON and every randomisation
@@ -18,7 +22,7 @@ env's time-out rule: the next phase would pass the last frame) or an early termi
 height / orientation, end-effector height, physics failure). The env's own episode limit
 (``terminations.max_episode_s``) is moved past the clip's end so that it never ends an episode
 first, and since MimicEnv resets a done env at once, only each env's *first* episode counts.
-Start phases are set by standing in for the env's start sampler (:class:`SpreadStarts`) and
+Start phases are set by standing in for the env's start sampler (:class:`~.per_clip.SpreadStarts`) and
 forcing one reset of all envs (a step with the episode counters at their limit); the env then
 steps eagerly (no captured CUDA graph, which would keep the original sampler).
 
@@ -38,7 +42,6 @@ train_wall_s`` come from the checkpoint (``iter``, ``tot_timesteps``, ``tot_time
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import json
@@ -48,6 +51,16 @@ from pathlib import Path
 from typing import Any
 
 import torch
+
+from hybridmimic_rl.eval.per_clip import (
+    SpreadStarts,
+    clips_note,
+    print_track_table,
+    spread_starts,
+    track_report,
+)
+from hybridmimic_rl.eval.preflight import EvalParser, check_count, check_out_file, check_policy_checkpoint
+from hybridmimic_rl.rl.preflight import InputError, check_device
 
 REPORT_FORMAT = "hybridmimic-track-1"
 REQUIRED_FIELDS = (
@@ -67,38 +80,8 @@ MACHINE_FIELDS = ("num_envs", "backend", "device", "backend_cfg", "cuda_graph", 
 CLIP_END_MARGIN_S = 1.0  # max_episode_s = clip duration + this: the clip's end always comes first
 
 
-class TrackError(ValueError):
+class TrackError(InputError):
     """Bad input (checkpoint, option, override); the message names it."""
-
-
-class SpreadStarts:
-    """Stands in for MimicEnv's :class:`~hybridmimic_rl.envs.commands.AdaptiveSampler`: every reset
-    draws ``phases`` (one start phase per env, s) on ``clips`` (one clip of the set per env; None:
-    clip 0); no adaptation."""
-
-    def __init__(self, phases: torch.Tensor, clips: torch.Tensor | None = None) -> None:
-        self.phases, self.clips = phases, clips
-
-    def draw(self, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-        if k != self.phases.shape[0]:
-            raise ValueError(f"SpreadStarts holds {self.phases.shape[0]} phases, {k} requested")
-        clips = torch.zeros_like(self.phases, dtype=torch.long) if self.clips is None else self.clips
-        return clips.clone(), self.phases.clone()
-
-    def update(self, *_args: Any) -> None:
-        """Failure statistics are not collected: the start phases are fixed."""
-
-    def entropy(self) -> torch.Tensor:
-        return torch.ones((), device=self.phases.device)
-
-    def clip_probabilities(self) -> torch.Tensor:
-        """Share of the envs on each clip (the per-clip statistics of a set read it)."""
-        n = int(self.clips.max()) + 1 if self.clips is not None else 1
-        clips = self.clips if self.clips is not None else torch.zeros_like(self.phases, dtype=torch.long)
-        return torch.bincount(clips, minlength=n).float() / clips.numel()
-
-    def clip_failures(self) -> torch.Tensor:
-        return torch.zeros_like(self.clip_probabilities())
 
 
 def spread_phases(duration: float, n: int) -> list[float]:
@@ -229,39 +212,70 @@ def card_beside(ckpt_path: Path) -> str | None:
     return ", ".join(cards) or None
 
 
-def evaluate(
+@dataclasses.dataclass
+class TrackPlan:
+    """One checked tracking evaluation (:func:`plan_track`): nothing of it is built or written yet."""
+
+    ckpt_path: Path
+    ckpt: dict
+    env_cfg: Any
+    clips: Any  # the checkpoint's clip or motion set (motion.motion_set.ClipSet, one clip: a 1-set)
+    episodes: int
+    device: str
+    backend: str
+    gpu: str | None
+    env_overrides: list[str]
+
+
+def plan_track(
     ckpt_path: str | Path,
     episodes: int = 64,
     device: str | None = None,
     backend: str | None = None,
     gpu: str | None = None,
     env_overrides: list[str] | None = None,
-    log=print,
-) -> dict:
-    """Both sets of rollouts of a checkpoint; the JSON-able report (:data:`REQUIRED_FIELDS` and more)."""
-    from hybridmimic_rl.envs.mimic_env import MimicEnv
-    from hybridmimic_rl.eval import per_clip
+) -> TrackPlan:
+    """Check every input before an env is built (:class:`TrackError` names the first problem): the
+    episode count, the device and backend, the checkpoint (loads, its sizes fit its variant, its
+    task is known), the ``--env`` overrides on its task config, and its clip or every clip of its
+    motion set (loads, longer than one policy step)."""
     from hybridmimic_rl.motion.motion_set import load_motion_set
-    from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
-    from hybridmimic_rl.rl.policy import load_policy
 
     ckpt_path = Path(ckpt_path)
-    if not isinstance(episodes, int) or episodes < 1:
-        raise TrackError(f"--episodes must be an int >= 1, got {episodes!r}")
-    device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-    backend = backend or ("warp" if device.startswith("cuda") else "mjc")
     try:
-        ckpt = load_checkpoint(ckpt_path)
-    except CheckpointError as e:
-        raise TrackError(str(e)) from e
-    infos = ckpt["infos"]
-    cfg = eval_env_cfg(ckpt, episodes, device, backend, list(env_overrides or []))
+        check_count(episodes, "--episodes")
+        device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        check_device(device, "--device")
+        if backend is not None and backend not in ("mjc", "warp"):
+            raise TrackError(f"--backend must be 'mjc' or 'warp', got {backend!r}")
+        backend = backend or ("warp" if device.startswith("cuda") else "mjc")
+        ckpt, _ = check_policy_checkpoint(ckpt_path)
+    except InputError as e:
+        raise TrackError(str(e)) from None
+    overrides = list(env_overrides or [])
+    cfg = eval_env_cfg(ckpt, episodes, device, backend, overrides)
     try:
         clips = load_motion_set(cfg.command.motion)  # a motion set: every clip, `episodes` each
     except (OSError, ValueError, KeyError) as e:
         raise TrackError(f"motion clip {cfg.command.motion!r} of {ckpt_path} cannot be loaded: {e}") from e
+    dt = float(cfg.physics_dt) * int(cfg.decimation)
+    for name, clip in zip(clips.names, clips.clips, strict=True):  # a set: each of its clips
+        if float(clip.duration) < dt:
+            what = repr(cfg.command.motion) if len(clips) == 1 else f"{name!r} of {cfg.command.motion!r}"
+            raise TrackError(f"clip {what} ({clip.duration:.3f} s) is shorter than a policy step")
+    return TrackPlan(ckpt_path, ckpt, cfg, clips, episodes, device, backend, gpu, overrides)
+
+
+def run_track(plan: TrackPlan, log=print) -> dict:
+    """Both sets of rollouts of a checked plan (``episodes`` per clip of a motion set, in one env);
+    the JSON-able report (:data:`REQUIRED_FIELDS` and more; a set adds ``per_clip`` rows)."""
+    from hybridmimic_rl.envs.mimic_env import MimicEnv
+    from hybridmimic_rl.rl.policy import load_policy
+
+    ckpt, cfg, clips, episodes = plan.ckpt, plan.env_cfg, plan.clips, plan.episodes
+    infos = ckpt["infos"]
     duration = max(float(c.duration) for c in clips.clips)
-    ids, phases = per_clip.spread_starts(clips, episodes, spread_phases)
+    ids, phases = spread_starts(clips, episodes, spread_phases)
     cfg.num_envs = len(ids)
     cfg.terminations.max_episode_s = duration + CLIP_END_MARGIN_S
     env = MimicEnv(cfg, clip=clips)
@@ -271,7 +285,7 @@ def evaluate(
         env.sampler = SpreadStarts(torch.zeros(len(ids), device=env.device))
         log(
             f"[track] {infos['task_id']} iteration {ckpt['iter']}: {episodes} episodes per set, clip "
-            f"{duration:.2f} s, {backend} on {device}" + per_clip.clips_note(clips)
+            f"{duration:.2f} s, {plan.backend} on {plan.device}" + clips_note(clips)
         )
         spread = rollout(env, act, phases, "spread starts", log, ids)
         start = rollout(env, act, [0.0] * len(ids), "from phase 0", log, ids)
@@ -282,7 +296,7 @@ def evaluate(
     return {
         "format": REPORT_FORMAT,
         "task": infos["task_id"],
-        "gpu": gpu or card_beside(ckpt_path),
+        "gpu": plan.gpu or card_beside(plan.ckpt_path),
         "iterations": int(ckpt["iter"]),
         "env_steps": int(infos.get("tot_timesteps", 0)),
         "train_wall_s": float(infos.get("tot_time", 0.0)),
@@ -293,10 +307,10 @@ def evaluate(
         "anchor_ori_err_rad": spread["anchor_ori_err_rad"],
         "mean_time_to_fall_s": spread["mean_time_to_fall_s"],
         "episodes": episodes,
-        "device": device,
-        "backend": backend,
+        "device": plan.device,
+        "backend": plan.backend,
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "checkpoint": str(ckpt_path),
+        "checkpoint": str(plan.ckpt_path),
         "motion": cfg.command.motion,
         "clip_duration_s": duration,
         "policy_dt": env.dt,
@@ -305,12 +319,25 @@ def evaluate(
             "anchor_ori_gz": tc.anchor_ori.params["threshold"],
             "ee_height_m": tc.ee_height.params["threshold"],
         },
-        "env_overrides": list(env_overrides or []),
+        "env_overrides": plan.env_overrides,
         "physics_failures": failures,
         "spread": spread,
         "from_start": start,
-        **per_clip.track_report(clips, ids, spread, start, env.dt),  # a set: "per_clip" rows
+        **track_report(clips, ids, spread, start, env.dt),  # a set: "per_clip" rows
     }
+
+
+def evaluate(
+    ckpt_path: str | Path,
+    episodes: int = 64,
+    device: str | None = None,
+    backend: str | None = None,
+    gpu: str | None = None,
+    env_overrides: list[str] | None = None,
+    log=print,
+) -> dict:
+    """:func:`plan_track` then :func:`run_track`: the report of both sets of rollouts."""
+    return run_track(plan_track(ckpt_path, episodes, device, backend, gpu, env_overrides), log)
 
 
 def write_report(path: str | Path, report: dict) -> Path:
@@ -323,34 +350,37 @@ def write_report(path: str | Path, report: dict) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m hybridmimic_rl.eval.track", description=__doc__.split("\n")[0]
-    )
+    """Parse, check every input (one line on stderr, exit code 2), then run and write the report."""
+    p = EvalParser(prog="python -m hybridmimic_rl.eval.track", error_prog="track",
+                   description=__doc__.split("\n")[0])  # fmt: skip
     p.add_argument("--checkpoint", required=True)
     p.add_argument("--episodes", type=int, default=64, help="episodes per set = envs of the batch")
     p.add_argument("--device", default=None, help="default: cuda if available, else cpu")
     p.add_argument("--backend", default=None, choices=["mjc", "warp"], help="default: warp on cuda, else mjc")
-    p.add_argument(
-        "--gpu", default=None, help="the card it was trained on (default: from chunk.json/run.json)"
-    )
-    p.add_argument(
-        "--env",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="MimicEnvCfg field override (repeatable), e.g. terminations.anchor_height.params.threshold=0.1",
-    )
+    p.add_argument("--gpu", default=None, help="the card it was trained on (default: chunk.json/run.json's)")
+    p.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                   help="MimicEnvCfg field override (repeatable), e.g. "
+                        "terminations.anchor_height.params.threshold=0.1")  # fmt: skip
     p.add_argument("--out", default=None, help="JSON report (default: <checkpoint dir>/track_<task>.json)")
+    p.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE",
+                   help="import a module that registers its own tasks first (repeatable)")  # fmt: skip
     a = p.parse_args(argv)
-    try:
-        report = evaluate(a.checkpoint, a.episodes, a.device, a.backend, a.gpu, a.env)
-    except TrackError as e:
-        print(f"track: error: {e}", file=sys.stderr)
-        return 2
-    out = Path(a.out) if a.out else Path(a.checkpoint).parent / f"track_{report['task']}.json"
-    write_report(out, report)
-    from hybridmimic_rl.eval.per_clip import print_track_table
+    from hybridmimic_rl.rl.preflight import fail
 
+    try:
+        import tasks  # a bad $HYBRIDMIMIC_CLIPS folder or --import module: one line
+
+        tasks.import_modules(a.imports)
+    except ValueError as e:  # TaskRegistrationError
+        return fail("track", e)
+    try:
+        plan = plan_track(a.checkpoint, a.episodes, a.device, a.backend, a.gpu, a.env)
+        task = plan.ckpt["infos"]["task_id"]
+        out = check_out_file(a.out or Path(a.checkpoint).parent / f"track_{task}.json", "--out")
+    except InputError as e:  # TrackError is one
+        return fail("track", e)
+    report = run_track(plan)
+    write_report(out, report)
     print_track_table(report)
     print(
         f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "

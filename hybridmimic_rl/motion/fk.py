@@ -45,6 +45,7 @@ class FKResult:
     body_quat_w: np.ndarray  # (T, nb, 4) wxyz
     sole_pos_w: np.ndarray  # (T, 2, 3) left/right sole-site positions
     foot_min_z: np.ndarray  # (T, 2) lowest point of each foot box (world z)
+    foot_corners_w: np.ndarray  # (T, 2, 8, 3) corners of each foot box (world)
 
 
 def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) -> np.ndarray:
@@ -53,6 +54,29 @@ def box_lowest_z(center: np.ndarray, xmat: np.ndarray, half_size: np.ndarray) ->
     ``center (..., 3)``, ``xmat (..., 3, 3)`` (box frame -> world), ``half_size (3,)``.
     """
     return center[..., 2] - np.abs(xmat[..., 2, :]) @ half_size
+
+
+BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+
+
+CONTACT_TIE = 1e-3  # m: box corners this close to the lowest one touch the floor together
+
+
+def contact_point_velocity(corners: np.ndarray, dt: float) -> np.ndarray:
+    """``(T, 2, 3)`` velocity of each foot's contact point: of the box corners within
+    ``CONTACT_TIE`` of the lowest one at that frame, the one that moves least (differenced like
+    :func:`finite_diff`: central, one-sided at the ends). For a flat foot it is the sole's
+    velocity; a foot rolling about its toe edge has a still contact point (the toe corners), also
+    on the frame where its heel starts to rise."""
+    T = corners.shape[0]
+    k = np.arange(T)
+    prev, nxt = np.maximum(k - 1, 0), np.minimum(k + 1, T - 1)
+    vel = (corners[nxt] - corners[prev]) / ((nxt - prev)[:, None, None, None] * dt)  # (T, 2, 8, 3)
+    z = corners[..., 2]
+    touching = z <= z.min(axis=2, keepdims=True) + CONTACT_TIE
+    speed = np.where(touching, np.linalg.norm(vel, axis=-1), np.inf)
+    pick = np.argmin(speed, axis=2)  # (T, 2)
+    return np.take_along_axis(vel, pick[..., None, None], axis=2)[:, :, 0]
 
 
 def forward_kinematics(
@@ -81,6 +105,7 @@ def forward_kinematics(
     quat = np.empty((T, nb, 4))
     sole = np.empty((T, 2, 3))
     foot_z = np.empty((T, 2))
+    corners = np.empty((T, 2, 8, 3))
     qpos = np.concatenate([root_pos, root_quat_wxyz, joint_pos], axis=1).astype(np.float64)
     for t in range(T):
         data.qpos[:] = qpos[t]
@@ -91,7 +116,9 @@ def forward_kinematics(
             sole[t, k] = data.site_xpos[site_ids[k]]
             xmat = data.geom_xmat[geom_ids[k]].reshape(3, 3)
             foot_z[t, k] = box_lowest_z(data.geom_xpos[geom_ids[k]], xmat, half[k])
-    return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z)
+            corners[t, k] = data.geom_xpos[geom_ids[k]] + (BOX_CORNERS * half[k]) @ xmat.T
+    return FKResult(body_pos_w=pos, body_quat_w=quat, sole_pos_w=sole, foot_min_z=foot_z,
+                    foot_corners_w=corners)
 
 
 def finite_diff(x: np.ndarray, dt: float) -> np.ndarray:

@@ -42,12 +42,16 @@ import torch.distributed as dist
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
-from hybridmimic_rl.envs.config import TRACKING_TERMS  # their per-step sum is the progress line's "tracking"
+from hybridmimic_rl.envs.config import (
+    SOLVER_CAPS_KEY,
+    TRACKING_TERMS,  # their per-step sum is the progress line's "tracking"
+)
 from hybridmimic_rl.math.precision import tf32_matmul
 from hybridmimic_rl.rl.checkpoint import (
     CheckpointError,
     atomic_torch_save,
     check_compatible,
+    is_policy_only,
     load_checkpoint,
     make_infos,
     shape_mismatches,
@@ -70,6 +74,15 @@ def tracking_and_falls(extras: dict, dones: torch.Tensor) -> tuple[torch.Tensor 
     return track, early.sum()
 
 
+def _caps_text(solver_caps: dict[str, int], substeps: int) -> str:
+    """`` | solver caps iterations 1234 (0.06 %)`` for the kinds that are not zero, else ``""``."""
+    parts = [
+        f"{k} {v}" + (f" ({100.0 * v / substeps:.2f} %)" if substeps else "")
+        for k, v in solver_caps.items() if v
+    ]  # fmt: skip
+    return f" | solver caps {', '.join(parts)}" if parts else ""
+
+
 class StopTraining(Exception):
     """Raised inside rsl-rl's loop to end ``learn`` after a stop request (caught by the runner)."""
 
@@ -89,6 +102,7 @@ class ProgressLogger(Logger):
     def reset_sums(self) -> None:
         self.steps, self.reward_sum, self.tracking_sum, self.falls = 0, 0.0, 0.0, 0.0
         self.physics_failures: torch.Tensor | float = 0.0  # worlds the env reset as physics failures
+        self.solver_caps: dict[str, torch.Tensor | float] = {}  # kind -> world-substeps at the solver cap
 
     def process_env_step(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict, *args, **kw) -> None:
         super().process_env_step(rewards, dones, extras, *args, **kw)
@@ -96,7 +110,12 @@ class ProgressLogger(Logger):
         self.steps += 1
         self.reward_sum = self.reward_sum + rewards.mean()
         self.tracking_sum, self.falls = self.tracking_sum + track, self.falls + falls
-        self.physics_failures = self.physics_failures + extras.get("log", {}).get(PHYSICS_FAILURES_KEY, 0.0)
+        log = extras.get("log", {})
+        self.physics_failures = self.physics_failures + log.get(PHYSICS_FAILURES_KEY, 0.0)
+        for key, value in log.items():
+            if key.startswith(SOLVER_CAPS_KEY + "_"):
+                kind = key[len(SOLVER_CAPS_KEY) + 1 :]
+                self.solver_caps[kind] = self.solver_caps.get(kind, 0.0) + value
         r = self.runner
         if r.is_distributed:
             if self.steps % r.cfg["num_steps_per_env"] == 0 and r.stop_agreed():
@@ -135,6 +154,7 @@ class HybridRunner(OnPolicyRunner):
         self._saved_iter: int | None = None  # completed-iteration count of the last checkpoint written
         self._learning = False
         self.history: list[dict] = []  # per-iteration summary (what the progress line prints)
+        self.resumed_policy_only = False  # the last load() read a policy-only file (fresh optimiser)
         self.use_tf32 = bool(train_cfg.get("tf32", False)) and torch.device(device).type == "cuda"
         super().__init__(env, train_cfg, log_dir=log_dir, device=device)
         self.logger = ProgressLogger(
@@ -227,9 +247,12 @@ class HybridRunner(OnPolicyRunner):
         e = self.logger
         n = max(e.steps, 1)
         falls_per_1k = float(e.falls) / max(e.steps * e.num_envs, 1) * 1000.0
+        decimation = int(getattr(getattr(self.env, "cfg", None), "decimation", 0))  # substeps per step
+        substeps = e.steps * e.num_envs * decimation
+        caps = {k: int(round(float(v))) for k, v in e.solver_caps.items()}
         self._log(it, start_it, total_it, collect_time, learn_time, loss_dict,
                   float(e.reward_sum / n), float(e.tracking_sum / n), falls_per_1k,
-                  int(round(float(e.physics_failures))))  # fmt: skip
+                  int(round(float(e.physics_failures))), caps, substeps)  # fmt: skip
         log_clips(self, it, start_it, total_it)  # a motion set's per-clip rows (rl.clip_log)
         e.reset_sums()
         if self.stop_agreed():
@@ -239,11 +262,15 @@ class HybridRunner(OnPolicyRunner):
 
     def _log(self, it, start_it, total_it, collect_time, learn_time, loss_dict, step_reward: float,
              tracking: float = float("nan"), falls_per_1k: float = float("nan"),
-             physics_failures: int = 0) -> None:  # fmt: skip
+             physics_failures: int = 0, solver_caps: dict[str, int] | None = None,
+             substeps: int = 0) -> None:  # fmt: skip
         """``Train/*`` scalars and one printed line; ``tracking``: mean per-step sum of the tracking
         terms; ``falls_per_1k``: early terminations per 1000 env steps of the rollout (unbiased by
         episode length, unlike the mean length of finished episodes); ``physics_failures``: worlds
-        the env reset as non-finite / exploded in this rollout (printed when not zero)."""
+        the env reset as non-finite / exploded in this rollout (printed when not zero);
+        ``solver_caps``: world-substeps of the rollout whose solver stopped at its iteration /
+        line-search cap, per kind, out of ``substeps`` (``Train/solver_caps_<kind>``; printed with
+        their share when not zero)."""
         if not self.is_main:
             return
         lg = self.logger
@@ -252,6 +279,8 @@ class HybridRunner(OnPolicyRunner):
             lg.writer.add_scalar("Train/tracking_per_step", tracking, it)
             lg.writer.add_scalar("Train/falls_per_1k_steps", falls_per_1k, it)
             lg.writer.add_scalar("Train/physics_failures", physics_failures, it)
+            for kind, count in (solver_caps or {}).items():
+                lg.writer.add_scalar(f"Train/solver_caps_{kind}", count, it)
         rew = statistics.mean(lg.rewbuffer) if lg.rewbuffer else float("nan")
         eplen = statistics.mean(lg.lenbuffer) if lg.lenbuffer else float("nan")
         steps = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
@@ -267,6 +296,7 @@ class HybridRunner(OnPolicyRunner):
             "tracking_per_step": tracking,
             "falls_per_1k_steps": falls_per_1k,
             "physics_failures": physics_failures,
+            **{f"solver_caps_{k}": v for k, v in (solver_caps or {}).items()},
             "action_std": std,
             "mean_episode_length": eplen,
             "steps_per_s": sps,
@@ -279,7 +309,8 @@ class HybridRunner(OnPolicyRunner):
             f"episode return {rew:8.3f} | ep_len {eplen:6.1f} | "
             f"{sps:7.0f} steps/s | lr {self.alg.learning_rate:.1e} | "
             f"ETA {datetime.timedelta(seconds=int(eta))}"
-            + (f" | physics failures {physics_failures}" if physics_failures else ""),
+            + (f" | physics failures {physics_failures}" if physics_failures else "")
+            + _caps_text(solver_caps or {}, substeps),
             flush=True,
         )
 
@@ -330,6 +361,10 @@ class HybridRunner(OnPolicyRunner):
         ckpt = load_checkpoint(path, map_location=map_location or self.device)
         check_compatible(ckpt, self.task_id, self.variant, path)
         self._check_fits(ckpt, path)
+        fresh_optimizer = is_policy_only(ckpt)
+        if fresh_optimizer:  # models/ files: weights + normalisers, a new optimiser at the stored lr
+            base = load_cfg or {"actor": True, "critic": True, "iteration": True}
+            load_cfg = {**base, "optimizer": False}
         try:
             self.alg.load(ckpt, load_cfg, strict)
         except RuntimeError as e:  # a mismatch the shape check does not see (e.g. the optimizer's)
@@ -337,6 +372,11 @@ class HybridRunner(OnPolicyRunner):
             raise CheckpointError(
                 f"checkpoint {path} does not fit this network/observation layout: {first}"
             ) from e
+        if fresh_optimizer and ckpt["infos"].get("learning_rate") is not None:
+            self.alg.learning_rate = float(ckpt["infos"]["learning_rate"])
+            for group in self.alg.optimizer.param_groups:
+                group["lr"] = self.alg.learning_rate
+        self.resumed_policy_only = fresh_optimizer
         self.current_learning_iteration = int(ckpt["iter"])
         self.logger.tot_timesteps = int(ckpt["infos"].get("tot_timesteps", 0))
         self.logger.tot_time = float(ckpt["infos"].get("tot_time", 0.0))
