@@ -205,3 +205,46 @@ def test_ctrl_c_on_train_py_leaves_a_complete_checkpoint(tmp_path, clip):
     assert ckpts and not list(run_dirs[0].glob("*.tmp")), out
     ck = load_checkpoint(ckpts[-1])
     assert ck["iter"] >= 2 and ck["infos"]["task_id"] == TASK
+
+
+def test_checkpoint_keeps_the_sampler_state_and_resume_restores_it(run2, tmp_path, clip, capsys):
+    """A resumed run starts episodes from the saved failure statistics (no uniform transient); a
+    checkpoint of another clip (other bins) is resumed with a fresh sampler, said in one line."""
+    r1, d = run2
+    ckpt = torch.load(d / "run" / "model_2.pt", weights_only=True)
+    saved = ckpt["env_state"]["sampler"]
+    torch.testing.assert_close(saved["failed_count"], r1.env.sampler.failed_count.cpu(), rtol=0, atol=0)
+    assert saved["clip_bins"].tolist() == list(r1.env.sampler.clip_bins)
+    counts = torch.arange(1.0, 1.0 + saved["failed_count"].numel()) / 10  # a hand-made failure history
+    saved["failed_count"] = counts
+    path = tmp_path / "with_failures.pt"
+    torch.save(ckpt, path)
+    from hybridmimic_rl.rl.runner import HybridRunner
+
+    orig_learn, seen = HybridRunner.learn, {}
+
+    def spy(self, n, init_at_random_ep_len=False):
+        seen["failed_count"] = self.env.sampler.failed_count.clone()
+        return orig_learn(self, n, init_at_random_ep_len)
+
+    HybridRunner.learn = spy
+    try:
+        setup = build_setup(
+            tiny_args(clip, tmp_path / "logs", iters=1, extra=(f"resume={path}",)), cuda=False
+        )
+        run_training(setup, log_dir=tmp_path / "run")
+        torch.testing.assert_close(seen["failed_count"], counts, rtol=0, atol=0)
+        saved["clip_bins"] = torch.tensor([99])
+        bad = tmp_path / "other_bins.pt"
+        torch.save(ckpt, bad)
+        capsys.readouterr()
+        setup = build_setup(
+            tiny_args(clip, tmp_path / "logs2", iters=1, extra=(f"resume={bad}",)), cuda=False
+        )
+        run_training(setup, log_dir=tmp_path / "run2")
+        assert torch.all(seen["failed_count"] == 0)
+        assert (
+            "start-phase sampler state not restored (saved start-phase bins [99]" in capsys.readouterr().out
+        )
+    finally:
+        HybridRunner.learn = orig_learn

@@ -399,5 +399,12 @@ class MimicEnv(VecEnv):
         """Action / observation layout for ONNX metadata (:func:`layout.env_layout`)."""
         return env_layout(self)
 
+    def state_dict(self) -> dict:
+        """Training state beyond the networks that a checkpoint keeps: the adaptive sampler's."""
+        return {"sampler": self.sampler.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.sampler.load_state_dict(state["sampler"])
+
     def close(self) -> None:
         self.sim.set_substep_hook(None)

@@ -171,3 +171,19 @@ class AdaptiveSampler:
         h = -(p * torch.log(p.clamp_min(1e-12))).sum()
         B = self.num_bins
         return h / max(np.log(B), 1e-12) if B > 1 else torch.ones((), device=self.device)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The failure statistics a resumed run needs to start episodes as the saved run did
+        (checkpoints keep it: without it a resumed run samples uniformly until the counts build
+        up again, a visible transient in every chunk); ``clip_bins`` identifies the bin layout."""
+        return {"failed_count": self.failed_count.detach().cpu().clone(),
+                "clip_bins": torch.tensor(self.clip_bins, dtype=torch.long)}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Copy saved failure counts into the persistent buffer (in place: a captured step keeps
+        reading it); ValueError when they are of another bin layout (another clip or set)."""
+        bins = tuple(int(b) for b in state["clip_bins"].tolist())
+        if bins != self.clip_bins:
+            here = list(self.clip_bins)
+            raise ValueError(f"saved start-phase bins {list(bins)} per clip, this env has {here}")
+        self.failed_count.copy_(state["failed_count"].to(self.failed_count))

@@ -246,3 +246,19 @@ def policy_only(ckpt: dict, source_sha256: str | None = None) -> dict:
     keep = {k: v for k, v in ckpt.items() if k not in ("optimizer_state_dict", "infos")}
     keep = {k: v for k, v in keep.items() if not k.startswith("rnd_optimizer")}
     return {**keep, "infos": infos}
+
+
+def restore_env_state(env: Any, ckpt: dict, path: str | Path, log=print) -> bool:
+    """Give ``env`` the training state the checkpoint kept (``env_state``: the adaptive sampler's
+    failure counts) when both have it; a checkpoint of another clip or set (other bins) keeps
+    none, said in one line. Returns whether it was restored. Older checkpoints have no
+    ``env_state``: the sampler starts uniform, as it always did on a resume."""
+    state = ckpt.get("env_state")
+    if state is None or not hasattr(env, "load_state_dict"):
+        return False
+    try:
+        env.load_state_dict(state)
+    except (KeyError, ValueError) as e:
+        log(f"[train] {path}: start-phase sampler state not restored ({e}): it starts uniform")
+        return False
+    return True

@@ -54,6 +54,7 @@ from hybridmimic_rl.rl.checkpoint import (
     is_policy_only,
     load_checkpoint,
     make_infos,
+    restore_env_state,
     shape_mismatches,
 )
 from hybridmimic_rl.rl.clip_log import log_clips
@@ -318,6 +319,8 @@ class HybridRunner(OnPolicyRunner):
     def checkpoint_dict(self) -> dict:
         d = self.alg.save()
         d["iter"] = int(self.current_learning_iteration)
+        if hasattr(self.env, "state_dict"):  # the adaptive sampler's failure counts (MimicEnv)
+            d["env_state"] = self.env.state_dict()
         layout = self.env.layout() if hasattr(self.env, "layout") else None
         d["infos"] = make_infos(
             self.task_id,
@@ -377,6 +380,7 @@ class HybridRunner(OnPolicyRunner):
             for group in self.alg.optimizer.param_groups:
                 group["lr"] = self.alg.learning_rate
         self.resumed_policy_only = fresh_optimizer
+        restore_env_state(self.env, ckpt, path)
         self.current_learning_iteration = int(ckpt["iter"])
         self.logger.tot_timesteps = int(ckpt["infos"].get("tot_timesteps", 0))
         self.logger.tot_time = float(ckpt["infos"].get("tot_time", 0.0))
