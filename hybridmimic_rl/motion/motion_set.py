@@ -183,7 +183,7 @@ def folder_set(folder: Path) -> MotionSet:
     if bvh:
         raise MotionSetError(
             f"{source} holds BVH files ({', '.join(bvh[:3])}): retarget them first "
-            "(python -m hybridmimic_rl.motion.retarget DIR_IN DIR_OUT)"
+            "(python -m hybridmimic_rl.motion.retarget_cli DIR_IN DIR_OUT)"
         )
     clips = [p for p in files if p.suffix.lower() in CLIP_SUFFIXES]
     if not clips:
