@@ -45,7 +45,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo's ``tasks`` (bench/throughput.py)
-from op_count import OpCounter  # noqa: E402
+from op_count import OpCounter, count_outside_physics  # noqa: E402
 from throughput import summary, time_steps  # noqa: E402
 
 import tasks  # noqa: E402
@@ -71,25 +71,7 @@ def count_ops(task: str, args) -> dict:
     """Non-view torch ops per step outside the physics (eager), a reset forced in env 0."""
     env = make(task, args, graph=False)
     counter = OpCounter(with_sites=False)
-    reset_masked, sim_step, sim_reset = env._reset_masked, env.sim.step, env.sim.reset_masked
-
-    def forced_reset(done, pushes):
-        done = done.clone()
-        done[0] = True
-        return reset_masked(done, pushes)
-
-    def outside(fn):
-        def wrapped(*a, **kw):
-            counter.on = False
-            try:
-                return fn(*a, **kw)
-            finally:
-                counter.on = True
-
-        return wrapped
-
-    env._reset_masked = forced_reset
-    env.sim.step, env.sim.reset_masked = outside(sim_step), outside(sim_reset)
+    count_outside_physics(env, counter)
     bank = actions(env)
     for i in range(args.warmup):
         env.step(bank[i % len(bank)])

@@ -51,9 +51,10 @@ class OpCounter(TorchDispatchMode):
         return func(*args, **(kwargs or {}))
 
 
-def count(task: str, num_envs: int, steps: int, warmup: int, top: int) -> tuple[float, list]:
-    env = tasks.make(task, num_envs=num_envs, backend="mjc", device="cpu")
-    counter = OpCounter(with_sites=top > 0)
+def count_outside_physics(env, counter: OpCounter) -> None:
+    """Instrument ``env`` for :class:`OpCounter`: a reset forced in env 0 every step (as on the GPU,
+    where some env resets every step), and the ops inside ``sim.step`` / ``sim.reset_masked`` (the
+    physics, a captured graph on warp + cuda) not counted."""
     reset_masked, sim_step, sim_reset = env._reset_masked, env.sim.step, env.sim.reset_masked
 
     def forced_reset(done, pushes):
@@ -73,6 +74,12 @@ def count(task: str, num_envs: int, steps: int, warmup: int, top: int) -> tuple[
 
     env._reset_masked = forced_reset
     env.sim.step, env.sim.reset_masked = outside(sim_step), outside(sim_reset)
+
+
+def count(task: str, num_envs: int, steps: int, warmup: int, top: int) -> tuple[float, list]:
+    env = tasks.make(task, num_envs=num_envs, backend="mjc", device="cpu")
+    counter = OpCounter(with_sites=top > 0)
+    count_outside_physics(env, counter)
     gen = torch.Generator().manual_seed(0)
     act = lambda: 0.5 * torch.randn(env.num_envs, env.num_actions, generator=gen)  # noqa: E731
     for _ in range(warmup):
