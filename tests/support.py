@@ -300,3 +300,15 @@ if __name__ == "__main__":  # pragma: no cover
     print("READY", flush=True)
     status = r.learn(int(sys.argv[2]))
     print(f"STATUS {status} {r.last_saved}", flush=True)
+
+
+def steps_to_clip_end(t0: float, duration: float, dt: float = 0.02) -> int:
+    """MimicEnv's time-out in float32: phase += dt each step until phase + dt / 2 > duration
+    (the number of policy steps an episode started at phase ``t0`` lasts, no early termination)."""
+    f32 = np.float32
+    p, k = f32(t0), 0
+    while True:
+        k += 1
+        p = f32(p + f32(dt))
+        if f32(p + f32(0.5 * dt)) > f32(duration):
+            return k

@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from support import steps_to_clip_end
 
 from hybridmimic_rl.eval.track import REQUIRED_FIELDS, card_beside, evaluate, main
 from hybridmimic_rl.rl.checkpoint import sha256_file
@@ -64,17 +65,6 @@ def evaluate_on(setup, clip: str, overrides: list[str], **kw) -> dict:
     return evaluate(
         setup["ckpt"], EPISODES, "cpu", "mjc", env_overrides=[f"command.motion={clip}", *overrides], **kw
     )
-
-
-def steps_to_clip_end(t0: float, duration: float) -> int:
-    """MimicEnv's time-out in float32: phase += dt each step until phase + dt / 2 > duration."""
-    f32 = np.float32
-    p, k = f32(t0), 0
-    while True:
-        k += 1
-        p = f32(p + f32(DT))
-        if f32(p + f32(0.5 * DT)) > f32(duration):
-            return k
 
 
 def test_report_fields_and_no_failure_runs_to_the_clip_end(setup, tmp_path):

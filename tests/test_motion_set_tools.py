@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from support import tiny_args, train_tiny
+from support import steps_to_clip_end, tiny_args, train_tiny
 
 from hybridmimic_rl.motion import clip_from_trajectory, load_clip, save_clip
 from hybridmimic_rl.motion.sequence import concat_clips, segment_at
@@ -22,17 +22,6 @@ from robots.t1 import constants as C
 ROOT = Path(__file__).resolve().parents[1]
 DT = 0.02
 NO_FAIL = [f"terminations.{k}.params.threshold=100" for k in ("anchor_height", "anchor_ori", "ee_height")]
-
-
-def steps_to_clip_end(t0: float, duration: float) -> int:
-    """MimicEnv's time-out in float32: phase += dt each step until phase + dt / 2 > duration."""
-    f32 = np.float32
-    p, k = f32(t0), 0
-    while True:
-        k += 1
-        p = f32(p + f32(DT))
-        if f32(p + f32(0.5 * DT)) > f32(duration):
-            return k
 
 
 def stand_clip(frames: int, fps: float, amp: float = 0.2, x_speed: float = 0.0, yaw: float = 0.0):
