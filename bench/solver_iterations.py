@@ -24,16 +24,13 @@ import platform
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import tasks  # noqa: E402
-from bench.throughput import ReferencePD, summary, time_steps  # noqa: E402
-from hybridmimic_rl.envs import events as E  # noqa: E402
-from hybridmimic_rl.envs.commands import MotionTensors  # noqa: E402
-from hybridmimic_rl.motion.library import load_motion  # noqa: E402
-from hybridmimic_rl.sim import make_backend  # noqa: E402
+from bench.throughput import bench_physics  # noqa: E402
 
 
 def parse_setting(text: str) -> tuple[int, int]:
@@ -49,36 +46,11 @@ def parse_setting(text: str) -> tuple[int, int]:
 
 
 def physics_row(a, it: int, ls: int) -> dict:
+    """``bench/throughput.py``'s physics-ceiling row with the solver caps of this setting."""
     env_cfg, _ = tasks.get_cfgs(f"T1-{a.motion_task}-BeyondMimic")
-    sim = make_backend(
-        a.backend, a.num_envs, device=a.device, **env_cfg.backend_cfg, iterations=it, ls_iterations=ls
-    )
-    dev = sim.device
-    motion = MotionTensors(load_motion(env_cfg.command.motion), dev)
-    gen = torch.Generator(device=dev).manual_seed(0)
-    phase = torch.rand(a.num_envs, device=dev, generator=gen) * motion.duration
-    qpos, qvel = E.reference_qpos_qvel(motion.sample(phase))
-    sim.reset(torch.arange(a.num_envs), qpos, qvel)
-    hook = ReferencePD(a.num_envs, dev)
-    hook.q_cmd.copy_(motion.sample(phase).joint_pos)
-    sim.set_substep_hook(hook)
-    dec = env_cfg.decimation
-
-    def policy_step() -> None:
-        sim.step(dec)
-        phase.add_(env_cfg.policy_dt).remainder_(motion.duration)
-        hook.q_cmd.copy_(motion.sample(phase).joint_pos)
-
-    for _ in range(a.warmup):
-        policy_step()
-    sim.solver_caps.zero_()
-    times = time_steps(policy_step, a.steps, 0, dev)
-    caps = sim.solver_caps.sum(0).double().cpu() / (a.num_envs * a.steps * dec)
-    sim.check()  # raises on a buffer overflow
-    row = summary(times, a.num_envs)
-    row.update({f"cap_share_{k}": float(c) for k, c in zip(sim.solver_cap_kinds, caps, strict=True)})
-    row.update(fallen_worlds=int((sim.qpos[:, 2] < 0.4).sum()))
-    return row
+    args = SimpleNamespace(backend=a.backend, device=a.device, motion=env_cfg.command.motion, seed=0,
+                           steps=a.steps, warmup=a.warmup)  # fmt: skip
+    return bench_physics(args, a.num_envs, env_cfg, iterations=it, ls_iterations=ls)
 
 
 def track_row(a, it: int, ls: int) -> dict:

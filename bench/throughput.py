@@ -120,8 +120,12 @@ class ReferencePD:
         b.ctrl.copy_(self.u)
 
 
-def bench_physics(args, N: int, env_cfg) -> dict:
-    sim = make_backend(args.backend, N, device=args.device, **env_cfg.backend_cfg)
+def bench_physics(args, N: int, env_cfg, **backend_overrides) -> dict:
+    """The physics-ceiling row (section 1 of the module docstring); ``backend_overrides`` go to
+    ``make_backend`` on top of the env's ``backend_cfg`` (e.g. solver ``iterations``). The row also
+    has ``cap_share_<kind>``: the share of world-substeps whose solver stopped at its cap, over
+    the warm-up and timed steps."""
+    sim = make_backend(args.backend, N, device=args.device, **{**env_cfg.backend_cfg, **backend_overrides})
     dev = sim.device
     motion = MotionTensors(load_motion(args.motion), dev)
     gen = torch.Generator(device=dev).manual_seed(args.seed)
@@ -138,10 +142,13 @@ def bench_physics(args, N: int, env_cfg) -> dict:
         phase.add_(dt).remainder_(motion.duration)
         hook.q_cmd.copy_(motion.sample(phase).joint_pos)
 
+    sim.solver_caps.zero_()
     times = time_steps(policy_step, args.steps, args.warmup, dev)
     bad = sim.check()  # raises SimOverflowError on buffer overflow
     row = summary(times, N)
     row.update(nan_worlds=int(bad.numel()), fallen_worlds=int((sim.qpos[:, 2] < 0.4).sum()))
+    caps = sim.solver_caps.sum(0).double().cpu() / (N * (args.steps + args.warmup) * dec)
+    row.update({f"cap_share_{k}": float(c) for k, c in zip(sim.solver_cap_kinds, caps, strict=True)})
     sim.set_substep_hook(None)
     return row
 

@@ -60,6 +60,15 @@ def atomic_torch_save(obj: Any, path: str | Path) -> Path:
     return path
 
 
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``path.tmp`` in the same folder, then ``os.replace`` it onto ``path`` (a reader sees
+    the old file or the new one, never half of one)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def remove_partial_checkpoints(folder: str | Path) -> list[Path]:
     """Delete the ``model_*.pt.tmp`` files in ``folder``: what :func:`atomic_torch_save` leaves when
     its process is killed mid-write (the complete file only ever appears by ``os.replace``).

@@ -39,7 +39,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint, sha256_file
+from hybridmimic_rl.rl.checkpoint import CheckpointError, atomic_write_text, load_checkpoint, sha256_file
 from hybridmimic_rl.rl.run_metrics import (
     CORE_COLUMNS,
     EventsError,
@@ -138,12 +138,6 @@ def load_run(run_dir: Path) -> dict | None:
     if run.get("format") != RUN_FORMAT or not isinstance(run.get("chunks"), list):
         raise ChunkError(f"{path}: not a run file (format {run.get('format')!r}, expected {RUN_FORMAT!r})")
     return run
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _atomic_copy(src: Path, dest: Path) -> None:
@@ -257,7 +251,7 @@ def join(chunk_dir: str | Path, run_dir: str | Path | None = None, log=print) ->
             "joined_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         }
     run["chunks"].append(record)
-    _atomic_write_text(run_dir / "run.json", json.dumps(run, indent=1))
+    atomic_write_text(run_dir / "run.json", json.dumps(run, indent=1))
     rebuild(run_dir)
     log(
         f"[chunks] joined {chunk_dir} into {run_dir} as chunk {index}: iterations {first + 1}..{end}, "
@@ -299,7 +293,7 @@ def rebuild(run_dir: str | Path) -> Path:
             f"{c.get('card') or 'no GPU'}, {c.get('start_utc')} .. {c.get('end_utc')} ====="
         )
         logs.append(f"{head}\n{body}")
-    _atomic_write_text(run_dir / "train.log", "".join(logs))
+    atomic_write_text(run_dir / "train.log", "".join(logs))
     return out
 
 

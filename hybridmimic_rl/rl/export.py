@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from hybridmimic_rl.envs.variants import get_variant
-from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint
+from hybridmimic_rl.rl.checkpoint import CheckpointError, atomic_write_text, load_checkpoint
 from hybridmimic_rl.rl.policy import DeterministicActor, actor_num_actions, actor_obs_dim, build_actor
 from robots.t1 import constants as C
 
@@ -207,7 +207,7 @@ def export_checkpoint(
     fresh = [p for p in (onnx_path, json_path) if not p.exists()]
     try:
         export_onnx(actor, actor_obs_dim(ckpt), onnx_path, meta)
-        _atomic_write_text(json_path, json.dumps(meta, indent=2))
+        atomic_write_text(json_path, json.dumps(meta, indent=2))
     except BaseException:
         for path in (onnx_path, json_path):
             path.with_name(path.name + ".tmp").unlink(missing_ok=True)
@@ -281,12 +281,6 @@ def quiet_onnx_exporter() -> Iterator[None]:
         for w in caught:
             if shown(str(w.message)):
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def load_metadata(path: str | Path) -> dict:

@@ -21,13 +21,17 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
 import sys
 from pathlib import Path
 
-import torch
-
-from hybridmimic_rl.rl.checkpoint import CheckpointError, load_checkpoint, policy_only, sha256_file
+from hybridmimic_rl.rl.checkpoint import (
+    CheckpointError,
+    atomic_torch_save,
+    atomic_write_text,
+    load_checkpoint,
+    policy_only,
+    sha256_file,
+)
 from hybridmimic_rl.rl.chunks import ChunkError, load_run
 
 MODEL_FORMAT = "hybridmimic-model-1"
@@ -65,9 +69,7 @@ def publish(run_dir: str | Path, models_dir: str | Path = "models", log=print) -
     models_dir.mkdir(parents=True, exist_ok=True)
     task = run["task"]
     pt, meta_path = models_dir / f"{task}.pt", models_dir / f"{task}.json"
-    tmp = pt.with_name(pt.name + ".tmp")
-    torch.save(small, tmp)
-    os.replace(tmp, pt)
+    atomic_torch_save(small, pt)
     sha = sha256_file(pt)
     meta = {
         "format": MODEL_FORMAT,
@@ -86,9 +88,9 @@ def publish(run_dir: str | Path, models_dir: str | Path = "models", log=print) -
         "track": newest_track(run_dir, int(ckpt["iter"])),
         "chunks": run["chunks"],
     }
-    meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+    atomic_write_text(meta_path, json.dumps(meta, indent=1) + "\n")
     run["published"] = {"path": str(pt), "sha256": sha, "source_sha256": source_sha}
-    (run_dir / "run.json").write_text(json.dumps(run, indent=1))
+    atomic_write_text(run_dir / "run.json", json.dumps(run, indent=1))
     mb = pt.stat().st_size / 1e6
     minutes = meta["train_wall_s"] / 60
     log(f"[publish] {pt} ({mb:.1f} MB, iteration {ckpt['iter']}, {minutes:.1f} min) and {meta_path}")

@@ -18,6 +18,7 @@ later captures on therefore breaks ``wp.capture_begin`` ("Warp error: unknown st
 H200 on 2026-12-24). So every torch stream gets exactly one Warp wrapper for the whole process,
 :func:`warp_stream_of` (kept alive in ``_WARP_STREAMS``); nothing else in the project may call
 ``wp.stream_from_torch`` (``tests/test_sim_warp_streams.py``).
+
 Overflow of the contact/constraint buffers is detected on the host in ``check()``
 (mujoco_warp's ``overflow`` bitmask, ``nacon``, ``nefc``). The solver reaching its iteration or
 line-search cap is not an overflow: mujoco_warp's printed warning for it is switched off
