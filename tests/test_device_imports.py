@@ -40,6 +40,8 @@ GPU_PATH_MODULES = (
     "bench.profile_step",
     "bench.throughput",
     "bench.compile_time",
+    "bench.solver_iterations",
+    "bench.train_rate",
 )
 
 
