@@ -56,7 +56,7 @@ def test_two_ppo_iterations_on_hybrid_task(run2):
     np.testing.assert_allclose(step_rew, [h["mean_step_reward"] for h in r.history], rtol=1e-6)
     np.testing.assert_allclose(step_rew, per_it, rtol=1e-4, atol=1e-6)  # = the sum of the reward terms
     # "tracking" = the rollout's mean per-step sum of the six BeyondMimic tracking terms.
-    from hybridmimic_rl.rl.runner import TRACKING_TERMS
+    from hybridmimic_rl.envs.config import TRACKING_TERMS
 
     track = [sum(ev.Scalars(f"Reward/{k}")[i].value for k in TRACKING_TERMS) for i in range(2)]
     np.testing.assert_allclose(track, [h["tracking_per_step"] for h in r.history], rtol=1e-4, atol=1e-7)

@@ -4,7 +4,8 @@ One policy step (50 Hz): check + clip the action -> scaled commands into the con
 persistent buffers -> ``backend.step(decimation)`` (10 substeps of 2 ms, the controller runs in
 the substep hook) -> phase += dt -> reference at the new phase -> terminations, rewards -> reset
 of done envs -> pushes -> observations. Variants (``cfg.variant``) are described in
-``actions.py``; reward terms in ``rewards.py``; observations in ``observations.py``.
+``actions.py``; reward terms in ``rewards.py``; observations in ``observations.py``; the
+controller buffers read as env attributes (``F_star``, ``u_ff``, ``w`` ...) in ``controller_views.py``.
 
 ``xddot_sim`` (centroidal acceleration reward) is the finite difference of
 ``xdot = [com_vel; base_ang_vel_w]`` over the *last substep*, the same substep whose ``F*``,
@@ -43,21 +44,13 @@ from .actions import ActionScales, action_dim, check_actions, process_actions
 from .clip_stats import clip_stats_for
 from .commands import RefState, motion_command, relative_reference_bodies
 from .config import SOLVER_CAPS_KEY, MimicEnvCfg
+from .controller_views import ControllerViews
 from .layout import env_layout
 from .step_graph import StepGraph
 from .terms import obs_dim
 
 
-def _controller_view(part: str, name: str) -> property:
-    """Read-only view of the substep controller's persistent buffer ``controller.<part>.<name>``
-    (``part`` "" for the controller itself): rewards, viewer and exporter read these."""
-    if not part:
-        return property(lambda self: getattr(self.controller, name), doc=f"``controller.{name}``")
-    doc = f"``controller.{part}.{name}``"
-    return property(lambda self: getattr(getattr(self.controller, part), name), doc=doc)
-
-
-class MimicEnv(VecEnv):
+class MimicEnv(VecEnv, ControllerViews):
     """See the module docstring. ``clip`` overrides ``cfg.command.motion``: a MotionClip, or a loaded
     motion set (``motion.motion_set.ClipSet``); each env tracks one clip of the set (``clip_idx``)."""
 
@@ -385,16 +378,7 @@ class MimicEnv(VecEnv):
         clean = O.frame(self, oc.policy)
         return clean, torch.cat([clean, O.frame(self, oc.critic)], dim=-1)
 
-    # ------------------------------------------------------------------ viewer / exporter
-    F_star = _controller_view("out", "F_star")
-    u_ff = _controller_view("out", "u_ff")
-    u_ff_raw = _controller_view("out", "u_ff_raw")
-    xddot_cmd = _controller_view("out", "xddot_cmd")
-    u_ref = _controller_view("cmd", "u_ref")
-    w = _controller_view("cmd", "w")
-    xdot_cmd = _controller_view("cmd", "xdot_cmd")
-    u = _controller_view("", "u")
-
+    # ------------------------------------------------------------------ exporter / checkpoints
     def layout(self) -> dict:
         """Action / observation layout for ONNX metadata (:func:`layout.env_layout`)."""
         return env_layout(self)
