@@ -279,7 +279,8 @@ def toy_train_cfg(hidden=(16, 16), **alg) -> dict:
     return d
 
 
-def make_runner(log_dir, num_envs=4, seed=0, step_sleep=0.0, task_id="Toy-Point-Hybrid", variant="hybrid"):
+def make_runner(log_dir, num_envs=4, seed=0, step_sleep=0.0, task_id="Toy-Point-Hybrid", variant="hybrid",
+                print_block=False):  # fmt: skip
     from hybridmimic_rl.rl.runner import HybridRunner
 
     torch.manual_seed(seed)
@@ -292,6 +293,7 @@ def make_runner(log_dir, num_envs=4, seed=0, step_sleep=0.0, task_id="Toy-Point-
         task_id=task_id,
         variant=variant,
         env_cfg=env.cfg,
+        print_block=print_block,
     )
 
 

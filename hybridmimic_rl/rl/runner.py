@@ -24,6 +24,8 @@ The training loop is rsl-rl 5.5.1's own ``OnPolicyRunner.learn``; this runner on
 * SIGINT / SIGTERM request a stop: the rollout ends after the current env step, a checkpoint of
   the last completed iteration is saved and ``learn`` returns ``"interrupted"`` (a second Ctrl-C
   raises ``KeyboardInterrupt``). Data-parallel ranks agree on the stop at the end of a rollout.
+* rsl-rl's print of the actor / critic reprs while it builds them is left out (shown with
+  ``print_block``); the runner prints one line of their parameter counts (:mod:`hybridmimic_rl.rl.console`).
 * ``_configure_multi_gpu`` accepts CPU ranks with ``gloo`` (:mod:`hybridmimic_rl.rl.distributed`).
 """
 
@@ -52,6 +54,7 @@ from hybridmimic_rl.rl.checkpoint import (
     shape_mismatches,
 )
 from hybridmimic_rl.rl.clip_log import log_clips
+from hybridmimic_rl.rl.console import NETWORK_REPRS, filtered_stdout, network_line
 from hybridmimic_rl.rl.distributed import dist_info_from_env, init_distributed, rank_device
 from hybridmimic_rl.rl.progress import ProgressLogger, StopTraining
 
@@ -90,7 +93,10 @@ class HybridRunner(OnPolicyRunner):
         self.history: list[dict] = []  # per-iteration summary (what the progress line prints)
         self.resumed_policy_only = False  # the last load() read a policy-only file (fresh optimiser)
         self.use_tf32 = bool(train_cfg.get("tf32", False)) and torch.device(device).type == "cuda"
-        super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        with filtered_stdout(NETWORK_REPRS, not print_block):  # rsl-rl prints both networks' reprs
+            super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        if self.is_main:
+            print(network_line(self.alg.get_policy(), self.alg.critic), flush=True)
         self.logger = ProgressLogger(
             self, print_block, log_dir=log_dir, cfg=self.cfg, env_cfg=env.cfg, num_envs=env.num_envs,
             is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,

@@ -18,14 +18,9 @@ only applied where the user did not set that key.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
-import re
-import sys
 import time
 import typing
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +29,7 @@ import torch
 
 from hybridmimic_rl.rl.checkpoint import CheckpointError
 from hybridmimic_rl.rl.config import runner_dict
+from hybridmimic_rl.rl.console import OBS_SETS_BLOCK, filtered_stdout
 from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, parse_value, set_by_path, to_plain
 from hybridmimic_rl.rl.preflight import (
     InputError,
@@ -93,7 +89,7 @@ class TrainOptions:
     log_root: str = "logs"
     distributed: bool = False
     dist_backend: str | None = None  # None → nccl on cuda, gloo on cpu
-    print_block: bool = False  # print rsl-rl's full per-iteration block as well
+    print_block: bool = False  # print rsl-rl's full per-iteration block (and its start-up prints) as well
     seed: int | None = None
     init_at_random_ep_len: bool = False
 
@@ -246,7 +242,7 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     for folder in sorted({Path(f).resolve() for f in folders if f}):
         _clean_partial_checkpoints(folder)
     env = make_env(env_cfg)
-    with obs_sets_block_hidden(not opts.print_block):
+    with filtered_stdout(OBS_SETS_BLOCK, not opts.print_block):  # rsl-rl's "Resolved observation sets"
         runner = HybridRunner(
             env,
             train_cfg,
@@ -281,29 +277,6 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     if hasattr(env, "close"):
         env.close()
     return runner
-
-
-OBS_SETS_BLOCK = re.compile(r"-{80}\nResolved observation sets: \n(?:\t .*\n)*-{80}\n")
-
-
-@contextlib.contextmanager
-def obs_sets_block_hidden(hide: bool = True) -> Iterator[None]:
-    """Keep rsl-rl's "Resolved observation sets" block (printed while the runner is built) out of
-    the progress display; every other line printed meanwhile is passed on, and on an error
-    everything is (``print_block=true`` shows the block)."""
-    if not hide:
-        yield
-        return
-    buf = io.StringIO()
-    ok = False
-    try:
-        with contextlib.redirect_stdout(buf):
-            yield
-        ok = True
-    finally:
-        text = buf.getvalue()
-        sys.stdout.write(OBS_SETS_BLOCK.sub("", text) if ok else text)
-        sys.stdout.flush()
 
 
 def _clean_partial_checkpoints(folder: Path) -> None:
