@@ -150,6 +150,25 @@ def mismatched_ckpt(tmp: Path, ctx: Ctx) -> str:
     return str(tmp / "in" / "mismatch.pt")
 
 
+def set_ckpt(second: Maker | None = None) -> Maker:
+    """The tiny checkpoint relabelled as trained on the motion set ``pair`` (``in/pair/pair.yaml``):
+    the sway clip as clip ``a``, then the sway clip again as ``b`` or what ``second`` makes (a bad
+    clip, named by its file)."""
+
+    def make(tmp: Path, ctx: Ctx) -> str:
+        d = _in(tmp, "pair")
+        d.mkdir(exist_ok=True)
+        a = shutil.copy(ctx.clip, d / "a.npz")
+        b = second(tmp, ctx) if second is not None else shutil.copy(ctx.clip, d / "b.npz")
+        (d / "pair.yaml").write_text(f"name: pair\nclips: [{a}, {b}]\n")
+        ck = torch.load(ctx.ckpt, weights_only=True)
+        ck["infos"]["env_cfg"]["command"]["motion"] = str(d / "pair.yaml")
+        torch.save(ck, _in(tmp, "set.pt"))
+        return str(tmp / "in" / "set.pt")
+
+    return make
+
+
 class _RunsCode:
     """Unpickling this runs a shell command (writes a marker file into the test folder)."""
 

@@ -53,6 +53,7 @@ from bad_inputs import (
     ret,
     retarget,
     run_folder,
+    set_ckpt,
     shift_channel,
     sim2sim,
     table,
@@ -171,6 +172,18 @@ CASES: list[tuple[str, Builder, str]] = [
     ("sim2sim-motion-other-clip", sim2sim("--motion", OTHER_CLIP), "clip mismatch: --motion"),
     ("sim2sim-device-gpu", sim2sim("--device", "gpu"), "--device='gpu': expected 'cpu', 'cuda'"),
     ("sim2sim-import-missing", sim2sim("--import", "no_such_tasks_module"), "cannot import 'no_such_tasks"),
+    # a motion-set checkpoint (no --motion: every clip planned): only a clip's own problem names
+    # the clip; an option, the device or the export folder is the evaluation's, with no clip prefix
+    ("sim2sim-set-device-gpu", sim2sim("--device", "gpu", ckpt=set_ckpt()),
+     "sim2sim: error: --device='gpu': expected 'cpu', 'cuda'"),
+    ("sim2sim-set-controller-hz-above-physics", sim2sim("--controller-hz", "600", ckpt=set_ckpt()),
+     f"sim2sim: error: --controller-hz 600: {ABOVE_PHYSICS} 500 Hz"),
+    ("sim2sim-set-export-dir-is-a-file", sim2sim("--export-dir", text_file("e", "x"), ckpt=set_ckpt()),
+     "sim2sim: error: --export-dir "),
+    ("sim2sim-set-steps-past-clip", sim2sim("--steps", "1000", ckpt=set_ckpt()),
+     "sim2sim: error: clip 'a' of the set 'pair': --steps 1000 runs past the clip (148 policy"),
+    ("sim2sim-set-clip-truncated", sim2sim(ckpt=set_ckpt(cut_clip)),  # named once, by the loader
+     "sim2sim: error: clip 'cut' of the set 'pair' cannot be loaded: "),
     ("sim2sim-clip-folder-missing", with_env(sim2sim(), HYBRIDMIMIC_CLIPS="/no/such/clips"),
      "$HYBRIDMIMIC_CLIPS: clip folder '/no/such/clips' is not a directory"),
     ("table-duplicate-cell", table("--out-dir", "t", ckpts=(good_ckpt, copied_ckpt("again.pt"))),

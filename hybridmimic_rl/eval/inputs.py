@@ -17,6 +17,13 @@ class Sim2SimError(InputError):
     """Bad input to the evaluation (checkpoint, clip, option); the message names it."""
 
 
+class ClipError(Sim2SimError):
+    """A :class:`Sim2SimError` about the evaluated clip itself: it cannot be loaded, is not the
+    training clip, does not fit the policy's robot, or is too short (for one policy step, for
+    ``--steps``). A motion set's per-clip evaluation names the clip in front of these only
+    (:func:`hybridmimic_rl.eval.per_clip.plan_per_clip`)."""
+
+
 def same_clip(a, b) -> bool:
     return (
         a.joint_pos.shape == b.joint_pos.shape
@@ -52,7 +59,7 @@ def load_inputs(
         trained_clip = load_motion(trained) if trained is not None else None
     except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
         if motion is None:
-            raise Sim2SimError(
+            raise ClipError(
                 f"the checkpoint's training clip {trained!r} cannot be loaded: {e}; pass --motion"
             ) from e
         trained_clip = None
@@ -61,10 +68,10 @@ def load_inputs(
     try:
         clip = load_motion(motion)
     except (OSError, ValueError, KeyError, pickle.UnpicklingError) as e:
-        raise Sim2SimError(f"motion clip {motion!r} cannot be loaded: {e}") from e
+        raise ClipError(f"motion clip {motion!r} cannot be loaded: {e}") from e
     same = None if trained_clip is None else same_clip(clip, trained_clip)
     if same is False and not allow_other_motion:
-        raise Sim2SimError(
+        raise ClipError(
             f"clip mismatch: --motion {motion!r} is not the clip checkpoint {ckpt_path} was trained on "
             f"({trained!r}); pass --allow-other-motion to evaluate on another clip"
         )
@@ -106,7 +113,7 @@ def set_member(ckpt: dict, ckpt_path, motion: str | None, allow_other_motion: bo
     if hit is None:
         if allow_other_motion:
             return None
-        raise Sim2SimError(
+        raise ClipError(
             f"clip mismatch: --motion {motion!r} is not a clip of the set {mset.name!r} checkpoint "
             f"{ckpt_path} was trained on ({', '.join(mset.names)}); pass --allow-other-motion to "
             "evaluate on another clip"
@@ -114,18 +121,18 @@ def set_member(ckpt: dict, ckpt_path, motion: str | None, allow_other_motion: bo
     try:
         return load_motion(hit.motion, fps_out=hit.fps), hit.name
     except (OSError, ValueError, KeyError) as e:
-        raise Sim2SimError(f"clip {hit.name!r} of the set {mset.name!r} cannot be loaded: {e}") from e
+        raise ClipError(f"clip {hit.name!r} of the set {mset.name!r} cannot be loaded: {e}") from e
 
 
 def check_clip(clip, meta: dict, name: str) -> None:
     """The clip must describe the robot the policy was exported for (joint and body order)."""
     if list(clip.joint_names) != list(meta["joint_names"]):
-        raise Sim2SimError(
+        raise ClipError(
             f"clip {name!r}: joint_names {list(clip.joint_names)} differ from the policy metadata's "
             f"{list(meta['joint_names'])}"
         )
     if "body_names" in meta and list(clip.body_names) != list(meta["body_names"]):
-        raise Sim2SimError(f"clip {name!r}: body_names differ from the policy metadata's")
+        raise ClipError(f"clip {name!r}: body_names differ from the policy metadata's")
 
 
 def clip_steps(duration: float, policy_dt: float, steps: int | None) -> int:
@@ -133,7 +140,7 @@ def clip_steps(duration: float, policy_dt: float, steps: int | None) -> int:
     Play twin's time-out rule), or ``steps`` if given (an error if it runs past the clip)."""
     k_max = int(math.floor(duration / policy_dt - 0.5 + 1e-9))
     if k_max < 1:
-        raise Sim2SimError(f"clip of {duration:.3f} s is shorter than one policy step ({policy_dt} s)")
+        raise ClipError(f"clip of {duration:.3f} s is shorter than one policy step ({policy_dt} s)")
     if steps is not None and steps > k_max:
-        raise Sim2SimError(f"--steps {steps} runs past the clip ({k_max} policy steps of {policy_dt} s)")
+        raise ClipError(f"--steps {steps} runs past the clip ({k_max} policy steps of {policy_dt} s)")
     return steps if steps is not None else k_max

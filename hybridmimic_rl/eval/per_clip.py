@@ -31,7 +31,7 @@ from typing import Any
 
 import torch
 
-from hybridmimic_rl.eval.inputs import Sim2SimError, set_of_checkpoint
+from hybridmimic_rl.eval.inputs import ClipError, Sim2SimError, set_of_checkpoint
 from hybridmimic_rl.eval.report import COLUMNS, fmt
 
 TRACK_FIELDS = ("success_rate", "success_rate_from_start", "body_pos_err_m", "anchor_pos_err_m",
@@ -148,7 +148,9 @@ def plan_per_clip(ckpt_path: str | Path, cfg) -> SetPlan:
     """:func:`~hybridmimic_rl.eval.sim2sim_eval.plan_evaluation` of every clip of the checkpoint's
     set (``cfg.motion`` set to each clip in turn), all before any rollout; a
     :class:`~hybridmimic_rl.eval.inputs.Sim2SimError` for a checkpoint that was not trained on a
-    set of two or more clips, or the first problem, naming its clip."""
+    set of two or more clips, or the first problem: a clip's own
+    (:class:`~hybridmimic_rl.eval.inputs.ClipError`) names the clip and the set, any other (an
+    option, the device, the export folder) is the same for every clip and keeps its own message."""
     from hybridmimic_rl.eval.preflight import check_policy_checkpoint
     from hybridmimic_rl.eval.sim2sim_eval import plan_evaluation
     from hybridmimic_rl.rl.preflight import InputError
@@ -164,8 +166,9 @@ def plan_per_clip(ckpt_path: str | Path, cfg) -> SetPlan:
     for name in mset.names:
         try:
             plans[name] = plan_evaluation(ckpt_path, dataclasses.replace(cfg, motion=name))
-        except Sim2SimError as e:
-            raise Sim2SimError(f"clip {name!r} of the set {mset.name!r}: {e}") from None
+        except ClipError as e:
+            where = f"clip {name!r} of the set {mset.name!r}"
+            raise ClipError(str(e) if str(e).startswith(where) else f"{where}: {e}") from None
     return SetPlan(Path(ckpt_path), mset.name, plans)
 
 
