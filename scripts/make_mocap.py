@@ -3,13 +3,16 @@
     python scripts/make_mocap.py [--only NAME ...] [--src DIR] [--out DIR]
 
 For each clip: retarget the BVH (trim window and time scale from its source entry) at 50 fps,
-run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`, plus the ZMP and joint
-speed as information) and, **only if every gate passes**, write a compact clip with the
+run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`) and, **only if every
+gate passes**, write a compact clip with the
 provenance (source, licence, acknowledgement, frames used of the trial) in its meta; print the
 repaired tracking glitches, the rejected flight candidates, the retarget speed and the
 contact-schedule statistics. A clip that fails a gate is not written, and an older file of that
 name in the output folder is removed (``--keep-failed`` writes it for inspection); the exit code
-is then 1; 2 if a source is missing. Shared BVH files are read from
+is then 1; 2 if a source is missing. The ZMP and joint-speed gates are printed too: the library
+report (``python -m hybridmimic_rl.motion.quality data/motions``) fails a mocap clip on them,
+but they do not decide whether it is written (the retargeter is kinematic; docs/MOTIONS.md says
+which clips fail them and why); the last line names the clips that fail them. Shared BVH files are read from
 ``--src`` (default ../shared/mocap/cmu), excerpts from data/mocap/cmu/.
 """
 
@@ -37,9 +40,11 @@ def bvh_file(src: MocapSource, shared: Path) -> Path:
     return (EXCERPT_DIR if src.in_repo else shared) / src.bvh
 
 
-def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = False) -> tuple[bool, str]:
+def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = False,
+             dynamic_failed: list[str] | None = None) -> tuple[bool, str]:
     """Retarget, gate and (if all gates pass, or ``keep_failed``) write one clip; returns (gates
-    passed, contact-stats table row)."""
+    passed, contact-stats table row). A clip that fails the report's ZMP or joint-speed gate is
+    appended to ``dynamic_failed``."""
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale)
@@ -71,7 +76,9 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     for f in m["rejected_flights"]:
         print(f"  not a flight: {f['s'][0]:.2f}-{f['s'][1]:.2f} s of the action, {f['why']}")
     print(gate_table(gates, "  gates:"))
-    print(gate_table(info, "  not gated (information):"))
+    print(gate_table(info, "  library report gates (it fails the clip on them; not required to write it):"))
+    if dynamic_failed is not None and not all(g.passed for g in info):
+        dynamic_failed.append(src.name)
     return passed, stats_row(src.name, clip_contact_stats(clip))
 
 
@@ -87,14 +94,16 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         print(f"make_mocap: error: BVH source(s) not found: {', '.join(missing)}", file=sys.stderr)
         return 2
-    failed, rows = [], []
+    failed, rows, dynamic = [], [], []
     for s in chosen:
-        passed, row = make_one(s, args.src, args.out, args.keep_failed)
+        passed, row = make_one(s, args.src, args.out, args.keep_failed, dynamic)
         if not passed:
             failed.append(s.name)
         rows.append(row)
     print("\ncontact schedules (labels of the retargeted clips):\n" + TABLE_HEAD + "\n" + "\n".join(rows))
     print("all gates passed" if not failed else f"GATES FAILED, not written: {', '.join(failed)}")
+    if dynamic:
+        print(f"written, but failing the library report's ZMP / joint-speed gates: {', '.join(dynamic)}")
     return 1 if failed else 0
 
 

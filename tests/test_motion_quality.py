@@ -77,6 +77,36 @@ def test_support_polygon_distance_hand_case():
     assert Q.signed_distance_inside(np.array([1.2, 0.5]), square) == pytest.approx(-0.2)
 
 
+def test_support_without_area_is_measured():
+    """One foot on its toe edge supports on a segment (and a point on a point): the ZMP can be on
+    it, never inside it; the distance is minus the distance to it."""
+    edge = np.array([[0.0, -0.05], [0.0, 0.05], [0.0, -0.05], [0.0, 0.05]])  # a toe edge's corners
+    assert Q.signed_distance_inside(np.array([0.0, 0.0]), edge) == pytest.approx(0.0)
+    assert Q.signed_distance_inside(np.array([0.03, 0.01]), edge) == pytest.approx(-0.03)
+    assert Q.signed_distance_inside(np.array([0.0, 0.09]), edge) == pytest.approx(-0.04)
+    assert Q.signed_distance_inside(np.array([0.3, 0.4]), np.zeros((1, 2))) == pytest.approx(-0.5)
+    assert Q.signed_distance_inside(np.zeros(2), np.zeros((0, 2))) == -np.inf
+
+
+def test_zmp_is_not_judged_where_the_acceleration_is_extrapolated():
+    """The first and last frame have no central second difference (the smoothed acceleration
+    copies its neighbour's there): they and the two frames next to them are not judged. A 5 mm
+    step of the whole robot on the last frame would put that "ZMP" 0.7 m off; the same step in
+    the middle of the clip fails the gate."""
+    q = _standing(50)
+    judged = Q.zmp_frames(Q.kinematics(q), np.ones((50, 2)), 50.0)
+    assert np.flatnonzero(~judged).tolist() == [0, 1, 2, 47, 48, 49]
+    end, mid = q.copy(), q.copy()
+    end[-1, 0] += 0.005
+    mid[25:, 0] += 0.005
+    kin = Q.kinematics(end)
+    p, _ = Q.zmp_trajectory(kin.com, 50.0)
+    assert p[-1, 0] - kin.com[-1, 0] < -0.5  # the extrapolated end frame
+    assert Q.gate_zmp(kin, np.ones((50, 2)), 50.0).passed
+    g = Q.gate_zmp(Q.kinematics(mid), np.ones((50, 2)), 50.0)
+    assert not g.passed and g.value < -0.03 and "below 5 mm" in g.detail
+
+
 def test_alternation():
     c = np.ones((40, 2))
     c[5:10, 0] = 0

@@ -1,6 +1,7 @@
 """The library's gate report (``python -m hybridmimic_rl.motion.quality FOLDER``): one row per clip
-with duration, skate, hover, flight acceleration, joint-limit margin and the gates; exit 1 when a
-clip fails a gate, 2 for a folder without clips."""
+with duration, skate, hover, flight acceleration, joint-limit margin, ZMP margin, peak joint speed
+and the gates (mocap clips are judged for ZMP and joint speed too); exit 1 when a clip fails a
+gate, 2 for a folder without clips."""
 
 from __future__ import annotations
 
@@ -9,10 +10,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
+from hybridmimic_rl.motion import quality as Q
+from hybridmimic_rl.motion.clip import clip_from_trajectory
 from hybridmimic_rl.motion.compact import save_compact
 from hybridmimic_rl.motion.library import MOCAP_DIR, MOTION_DIR
 from hybridmimic_rl.motion.quality.__main__ import main
+from hybridmimic_rl.motion.quality.report import clip_row
 from hybridmimic_rl.motion.retarget import retarget_bvh
+from robots.t1.constants import DEFAULT_QPOS, JOINT_NAMES, VELOCITY_LIMIT
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,8 +44,10 @@ def test_report_of_a_folder_names_the_failing_clip(tmp_path, capsys):
     assert r["arm_wave"][1] == "built-in" and r["arm_wave"][2] == "6.02" and r["arm_wave"][5] == "-"
     assert r["arm_wave"][-1].startswith("all ") and r["arm_wave"][-1].endswith(" pass |")
     assert r["jump_cmu"][1] == "mocap" and r["jump_cmu"][5].startswith("-9.81 (")  # ballistic flight
+    # the shipped jump_cmu fails the ZMP and joint-speed gates (docs/MOTIONS.md, "Gates of the mocap clips")
+    assert r["jump_cmu"][-1].startswith("FAIL zmp -0.0582 < 0.005; joint_speed 1.17 > 1")
     assert "FAIL glitch" in r["kick_tail"][-1] and "foot_skate" in r["kick_tail"][-1]
-    assert "2 of 3 clips pass every gate; failing: kick_tail" in out
+    assert "1 of 3 clips pass every gate; failing: jump_cmu, kick_tail" in out
     assert out_md.read_text().splitlines()[0].startswith("| clip | kind | s | skate")
 
 
@@ -55,3 +65,58 @@ def test_report_of_the_library_passes_and_a_standing_clip_is_still(capsys):
     r = rows(capsys.readouterr().out)
     assert r["arm_wave"][3] == "0.0 / 0.0" and r["arm_wave"][4] == "0.0"  # feet never move, never lift
     assert {"walk_to_squat_cmu", "backstep_cmu", "run_circle_cmu", "walk_to_kneel"} <= set(r)
+
+
+def standing(T: int = 50) -> np.ndarray:
+    q = np.tile(DEFAULT_QPOS, (T, 1))
+    q[:, 2] += 0.00085  # home pose has the soles 0.85 mm below the floor
+    return q
+
+
+def mocap_clip(q: np.ndarray, fps: float = 50.0):
+    """A clip of ``qpos`` that the report takes for a retargeted one (``meta["generator"]``)."""
+    return clip_from_trajectory(q[:, :3], q[:, 3:7], q[:, 7:], fps, JOINT_NAMES, {"generator": "retarget"})
+
+
+def test_a_mocap_clip_is_judged_for_zmp_and_joint_speed():
+    row = clip_row("still", mocap_clip(standing()))
+    assert row.kind == "mocap" and not row.failed
+    assert {"zmp", "joint_speed"} <= {g.name for g in row.gates}
+    assert row.gate("zmp").value > 0.05 and row.gate("joint_speed").value == 0.0
+    retarget_gates = {g.name for g in Q.clip_gates(mocap_clip(standing()))}
+    assert not {"zmp", "joint_speed"} & retarget_gates
+
+
+def test_a_mocap_clip_faster_than_a_motor_fails_joint_speed():
+    q = standing()
+    j = JOINT_NAMES.index("AAHead_yaw")
+    q[20:, 7 + j] = np.minimum(np.arange(30) * 0.4, 1.2)  # 0.4 rad per frame: 20 rad/s, limit 18
+    row = clip_row("fast_head", mocap_clip(q))
+    assert [g.name for g in row.failed] == ["joint_speed"]  # the feet and the CoM stay put
+    g = row.gate("joint_speed")
+    assert g.value == pytest.approx(20.0 / VELOCITY_LIMIT[j]) and "AAHead_yaw" in g.detail
+    assert all(g.passed for g in Q.clip_gates(mocap_clip(q)))  # the retarget gates do not see it
+
+
+def test_a_mocap_clip_with_the_com_outside_the_feet_fails_zmp():
+    """Standing still on the left foot, the right one lifted, the CoM between the feet: the ZMP
+    (the CoM, nothing accelerates) is outside the left foot, which every kinematic gate allows."""
+    q = standing()
+    q[:, 7 + JOINT_NAMES.index("Right_Hip_Pitch")] = -0.6
+    q[:, 7 + JOINT_NAMES.index("Right_Knee_Pitch")] = 1.2
+    clip = mocap_clip(q)
+    assert (clip.contact == [1.0, 0.0]).all()
+    row = clip_row("one_foot", clip)
+    assert [g.name for g in row.failed] == ["zmp"]
+    assert -0.08 < row.gate("zmp").value < -0.03  # the CoM is 3-8 cm inside of the left foot's edge
+    assert all(g.passed for g in Q.clip_gates(clip))
+
+
+def test_report_table_has_the_zmp_margin_and_the_joint_speed(tmp_path, capsys):
+    q = standing()
+    q[20:, 7 + JOINT_NAMES.index("AAHead_yaw")] = np.minimum(np.arange(30) * 0.4, 1.2)
+    save_compact(mocap_clip(q), tmp_path / "fast_head.npz")
+    assert main([str(tmp_path)]) == 1
+    r = rows(capsys.readouterr().out)["fast_head"]
+    assert r[1] == "mocap" and int(r[7]) > 50 and r[8] == "1.111 (AAHead_yaw)"
+    assert r[-1] == "FAIL joint_speed 1.11 > 1 |"

@@ -18,7 +18,15 @@ Gates
   the schedule's flights.
 * ``flight_gravity`` / ``flight_spread`` (clips with a flight): the CoM falls at ``-g``, judged on
   every frame of every flight (median and the worst frame, :mod:`.flight`).
-* ``duration``, ``zmp``, ``contacts_alternate``, ``joint_speed``: built-in clips (:mod:`.gates`).
+* ``zmp``: the cart-table ZMP of the FK CoM (``c_ddot`` smoothed by ``SMOOTH_KERNEL``) inside the
+  support polygon by 5 mm on every judged frame (:func:`.gates.zmp_frames`: a foot labelled in
+  contact, the vertical force at least 25 % of the weight, not within two frames of a frame
+  without that or of the clip's first or last frame); a support without area (a foot on its toe
+  edge) counts minus the distance to it. ``joint_speed``: every hinge speed within
+  ``VELOCITY_LIMIT``. Built-in clips, and in the library report every other clip too
+  (:func:`.run.clip_gates` with ``dynamic=True``); the retargeter and importer write a clip on
+  the gates without them.
+* ``duration``, ``contacts_alternate``: built-in clips (:mod:`.gates`).
 
 ``python -m hybridmimic_rl.motion.quality data/motions`` prints the library's gate report
 (:mod:`.report`).
@@ -51,6 +59,7 @@ from .gates import (
     smoothed_acc,
     support_points,
     swing_sequence,
+    zmp_frames,
     zmp_trajectory,
 )
 from .glitches import clip_glitches, gate_glitch, glitch_frames
@@ -82,8 +91,8 @@ __all__ = [
     "flights", "JOINT_TOL", "PENETRATION_MAX", "SLIP_MAX", "SMOOTH_KERNEL", "ZMP_MARGIN", "gate_alternate",
     "gate_duration", "gate_floor", "gate_joint_limits", "gate_joint_speed", "gate_slip", "gate_zmp",
     "joint_limit_margin", "signed_distance_inside", "smoothed_acc", "support_points", "swing_sequence",
-    "zmp_trajectory", "clip_glitches", "gate_glitch", "glitch_frames", "SLIP_TOUCH", "TOUCH_Z", "GateResult",
-    "Kinematics", "clip_qpos", "com_z_acc", "kinematics", "runs_to_mask", "stance_intervals", "clip_gates",
-    "run_gates", "HOVER_MAX", "SKATE_MAX", "gate_hover", "gate_schedule", "gate_skate", "schedule_masks",
-    "schedule_meta", "skate_speeds",
+    "zmp_frames", "zmp_trajectory", "clip_glitches", "gate_glitch", "glitch_frames", "SLIP_TOUCH",
+    "TOUCH_Z", "GateResult", "Kinematics", "clip_qpos", "com_z_acc", "kinematics", "runs_to_mask",
+    "stance_intervals", "clip_gates", "run_gates", "HOVER_MAX", "SKATE_MAX", "gate_hover", "gate_schedule",
+    "gate_skate", "schedule_masks", "schedule_meta", "skate_speeds",
 ]

@@ -93,13 +93,30 @@ def zmp_trajectory(com: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def signed_distance_inside(p: np.ndarray, pts: np.ndarray) -> float:
-    """Distance of ``p`` inside the convex hull of ``pts (k,2)`` (negative outside)."""
-    hull = ConvexHull(pts)
-    # hull.equations rows: n . x + off <= 0 inside, |n| = 1
-    return float(-(hull.equations[:, :2] @ p + hull.equations[:, 2]).max())
+    """Distance of ``p`` inside the convex hull of ``pts (k,2)`` (negative outside). A support
+    without area (one foot on its toe edge: collinear points, or a single point) has no inside:
+    the distance is minus the distance of ``p`` to that segment or point (0 on it); no points:
+    ``-inf``."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    if len(pts) == 0:
+        return -np.inf
+    centre = pts.mean(axis=0)
+    if len(pts) >= 3 and np.linalg.matrix_rank(pts - centre, tol=1e-6) == 2:
+        hull = ConvexHull(pts)
+        # hull.equations rows: n . x + off <= 0 inside, |n| = 1
+        return float(-(hull.equations[:, :2] @ p + hull.equations[:, 2]).max())
+    u = np.linalg.svd(pts - centre)[2][0]  # the segment's direction
+    s = (pts - centre) @ u
+    a, b = centre + s.min() * u, centre + s.max() * u
+    t = float(np.clip(np.dot(p - a, b - a) / max(float(np.dot(b - a, b - a)), 1e-18), 0.0, 1.0))
+    return -float(np.linalg.norm(p - (a + t * (b - a))))
 
 
 def support_points(kin: Kinematics, k: int, contact: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` floor points of the support at frame ``k``: the bottom corners of each foot
+    labelled in contact that lie within ``TOUCH_Z`` of that foot's lowest corner (4 for a flat
+    foot, 2 for a foot on its toe or heel edge), and the lowest point of every other robot geom
+    within ``TOUCH_Z`` of the floor (a knee)."""
     pts = []
     for foot in range(2):
         if contact[k, foot] > 0.5:
@@ -109,31 +126,41 @@ def support_points(kin: Kinematics, k: int, contact: np.ndarray) -> np.ndarray:
     for g in np.flatnonzero(touching):
         if kin.geom_names[g] not in FOOT_GEOMS:
             pts.append(kin.geom_low_xy[k, g][None])
-    pts = np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
-    if len(pts) < 3 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-6) < 2:
-        return np.zeros((0, 2))
-    return pts
+    return np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
+
+
+def zmp_frames(kin: Kinematics, contact: np.ndarray, fps: float) -> np.ndarray:
+    """``(T,)`` True on the frames the ZMP gate judges: at least one foot labelled in contact,
+    the vertical contact force ``m (g + z_ddot)`` (unsmoothed) at least ``LOW_FORCE`` of the
+    weight, and the same on the two frames either side (whose accelerations the smoothing mixes
+    in). The first and last frame have no central second difference (the acceleration there is
+    a copy of its neighbour's): no ZMP there either, nor on the two frames next to them."""
+    raw = (GRAVITY + second_difference(kin.com[:, 2:], 1.0 / fps)[:, 0]) / GRAVITY
+    off = (contact.max(axis=1) <= 0.5) | (raw < LOW_FORCE)  # flight or (un)loading: no ZMP
+    off[[0, -1]] = True  # no central second difference at the clip's ends
+    half = len(SMOOTH_KERNEL) // 2  # frames whose smoothed acceleration mixes in an `off` frame
+    return convolve1d(off.astype(float), np.ones(2 * half + 1), mode="constant") == 0
 
 
 def gate_zmp(kin: Kinematics, contact: np.ndarray, fps: float) -> GateResult:
+    """Smallest distance of the cart-table ZMP inside the support (:func:`support_points`,
+    :func:`signed_distance_inside`) over the judged frames (:func:`zmp_frames`) >= ``ZMP_MARGIN``."""
     p, _ = zmp_trajectory(kin.com, fps)
-    raw = (GRAVITY + second_difference(kin.com[:, 2:], 1.0 / fps)[:, 0]) / GRAVITY
-    off = (contact.max(axis=1) <= 0.5) | (raw < LOW_FORCE)  # flight or (un)loading: no ZMP
-    half = len(SMOOTH_KERNEL) // 2  # frames whose smoothed acceleration mixes in an `off` frame
-    near_flight = convolve1d(off.astype(float), np.ones(2 * half + 1), mode="constant") > 0
-    worst, where, checked = np.inf, "", 0
-    for k in np.flatnonzero(~near_flight):
-        pts = support_points(kin, k, contact)
-        if len(pts) == 0:
-            return GateResult("zmp", False, -np.inf, ZMP_MARGIN, f"frame {k}: degenerate support polygon")
-        dist = signed_distance_inside(p[k], pts)
-        checked += 1
-        if dist < worst:
-            worst, where = dist, f"frame {k}"
-    if checked == 0:
-        return GateResult("zmp", False, -np.inf, ZMP_MARGIN, "no stance frames")
-    return GateResult("zmp", bool(worst >= ZMP_MARGIN), worst, ZMP_MARGIN,
-                      f"m min distance inside support ({where}, {checked} frames)")
+    judged = np.flatnonzero(zmp_frames(kin, contact, fps))
+    if judged.size == 0:
+        return GateResult("zmp", False, -np.inf, ZMP_MARGIN, "no loaded stance frames")
+    dist = np.empty(judged.size)
+    line = 0
+    for i, k in enumerate(judged):
+        pts = support_points(kin, int(k), contact)
+        dist[i] = signed_distance_inside(p[k], pts)
+        line += int(len(pts) < 3 or np.linalg.matrix_rank(pts - pts.mean(0), tol=1e-6) < 2)
+    w = int(np.argmin(dist))
+    below = int((dist < ZMP_MARGIN).sum())
+    detail = f"m min distance inside support (frame {judged[w]}, {judged.size} frames"
+    detail += f"; {below} below {1000 * ZMP_MARGIN:.0f} mm" if below else ""
+    detail += f"; {line} with a support of no area, a foot on its toe or heel edge" if line else ""
+    return GateResult("zmp", bool(dist[w] >= ZMP_MARGIN), float(dist[w]), ZMP_MARGIN, detail + ")")
 
 
 def swing_sequence(contact: np.ndarray, min_frames: int = 3) -> list[int]:

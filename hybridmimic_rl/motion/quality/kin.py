@@ -31,11 +31,15 @@ class GateResult:
         flag = "PASS" if self.passed else "FAIL"
         return f"{flag} {self.name}: {self.value:.4g} (limit {self.limit:.4g}) {self.detail}"
 
+    def missed(self) -> str:
+        """``name value > limit``, or ``<`` for a gate that fails below its limit (the ZMP margin)."""
+        return f"{self.name} {self.value:.3g} {'<' if self.value < self.limit else '>'} {self.limit:.3g}"
+
     def shortfall(self) -> str:
         """How a failed gate missed, one line: ``flight_gravity 0.89 > 0.15 (detail, cut at 100
         characters)``."""
         detail = self.detail if len(self.detail) <= 100 else self.detail[:97] + "..."
-        return f"{self.name} {self.value:.3g} > {self.limit:.3g} ({detail})"
+        return f"{self.missed()} ({detail})"
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,12 @@
 """The gate report of a folder of clips (the library: ``data/motions``): per clip its duration, foot
 skate and hover on its stance frames, the CoM's vertical acceleration in its flights (frame by
-frame), its joint-limit margin and which gates fail. The command line is :mod:`.__main__`."""
+frame), its joint-limit margin, its ZMP margin and peak joint speed, and which gates fail. Every
+clip is judged for ZMP and joint speed: the built-ins by their own gate set, the others (mocap,
+imported) by :func:`.run.clip_gates` with ``dynamic=True``. The command line is :mod:`.__main__`."""
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,10 +43,14 @@ class ClipRow:
     def failed(self) -> list[GateResult]:
         return [g for g in self.gates if not g.passed]
 
+    def gate(self, name: str) -> GateResult | None:
+        return next((g for g in self.gates if g.name == name), None)
+
 
 def clip_row(name: str, clip) -> ClipRow:
     """Measure one clip (:class:`ClipRow`); built-in clips (made by ``make_motions.py``) get their
-    own gates (duration, ZMP, joint speed too), the others :func:`.run.clip_gates`."""
+    own gates (duration, ZMP, joint speed too), the others :func:`.run.clip_gates` with the ZMP
+    and joint-speed gates (``dynamic=True``)."""
     from hybridmimic_rl.motion.library import BUILTIN_DURATIONS
 
     q = clip_qpos(clip)
@@ -55,7 +62,7 @@ def clip_row(name: str, clip) -> ClipRow:
         gates = run_gates(q, clip.fps, clip.contact, duration=BUILTIN_DURATIONS[name], speed=True,
                           schedule=sched)
     else:
-        gates = clip_gates(clip)
+        gates = clip_gates(clip, dynamic=True)
     v = skate_speeds(kin, stance, clip.fps)
     low = np.where(stance, kin.foot_low(), -np.inf)
     acc = [f.acc for f in flights(kin.com[:, 2], flight, clip.fps) if f.acc.size]
@@ -92,18 +99,28 @@ def report_rows(folder: Path) -> list[ClipRow]:
 
 
 HEAD = ("| clip | kind | s | skate median / max mm/s | hover max mm | flight a_z m/s^2: median "
-        "(min .. max, frames) | joint-limit margin rad | gates |\n|---|---|---|---|---|---|---|---|")
+        "(min .. max, frames) | joint-limit margin rad | ZMP margin mm | joint speed x limit | gates |\n"
+        "|---|---|---|---|---|---|---|---|---|---|")
+
+
+def joint_of(g: GateResult) -> str:
+    """The joint named in a ``joint_speed`` gate's detail (``x limit (Left_Knee_Pitch, frame 54)``)."""
+    m = re.search(r"\((\w+), frame", g.detail)
+    return m.group(1) if m else "?"
 
 
 def markdown(rows: list[ClipRow]) -> str:
-    """The report as a markdown table (:data:`HEAD`); failed gates are named with value > limit."""
+    """The report as a markdown table (:data:`HEAD`); failed gates are named with value and limit."""
     lines = [HEAD]
     for r in rows:
         fl = "-" if not r.flight_frames else (
             f"{r.flight_median:.2f} ({r.flight_min:.2f} .. {r.flight_max:.2f}, {r.flight_frames})")
-        gates = f"all {len(r.gates)} pass" if not r.failed else "FAIL " + "; ".join(
-            f"{g.name} {g.value:.3g} > {g.limit:.3g}" for g in r.failed)
+        failed = "FAIL " + "; ".join(g.missed() for g in r.failed)
+        gates = f"all {len(r.gates)} pass" if not r.failed else failed
+        zmp, speed = r.gate("zmp"), r.gate("joint_speed")
+        zmp_s = "-" if zmp is None else f"{1000 * zmp.value:.0f}"
+        speed_s = "-" if speed is None else f"{speed.value:.3f} ({joint_of(speed)})"
         lines.append(f"| `{r.name}` | {r.kind} | {r.seconds:.2f} | {1000 * r.skate_median:.1f} / "
                      f"{1000 * r.skate_max:.1f} | {1000 * r.hover_max:.1f} | {fl} | {max(r.margin, 0.0):.3f} "
-                     f"({r.margin_joint}) | {gates} |")
+                     f"({r.margin_joint}) | {zmp_s} | {speed_s} | {gates} |")
     return "\n".join(lines)

@@ -54,9 +54,12 @@ def run_gates(
     return out
 
 
-def clip_gates(clip) -> list[GateResult]:
-    """The gates a retargeted or imported clip must pass (:func:`run_gates` without ZMP and joint
-    speed: human motion retargeted by kinematics is not dynamically planned, docs/MOTIONS.md), on
-    its stored contact schedule if it has one."""
+def clip_gates(clip, dynamic: bool = False) -> list[GateResult]:
+    """The gates of a retargeted or imported clip (:func:`run_gates`, on its stored contact
+    schedule if it has one). ``dynamic=False`` (the retargeter's and importer's gates, which
+    decide whether a clip is written): without ZMP and joint speed, since a kinematic retarget
+    of human motion is not dynamically planned. ``dynamic=True`` (the library report,
+    :mod:`.report`, judges every mocap clip so): with the ``zmp`` and ``joint_speed`` gates of
+    the built-in clips, same definitions and limits (docs/MOTIONS.md)."""
     sched = schedule_masks(clip.meta, clip.num_frames, clip.fps)
-    return run_gates(clip_qpos(clip), clip.fps, clip.contact, zmp=False, schedule=sched)
+    return run_gates(clip_qpos(clip), clip.fps, clip.contact, zmp=dynamic, speed=dynamic, schedule=sched)
