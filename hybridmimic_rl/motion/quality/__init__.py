@@ -26,7 +26,7 @@ Gates
   ``VELOCITY_LIMIT``. Built-in clips, and in the library report every other clip too
   (:func:`.run.clip_gates` with ``dynamic=True``); the retargeter and importer write a clip on
   the gates without them.
-* ``duration``, ``contacts_alternate``: built-in clips (:mod:`.gates`).
+* ``duration``: built-in clips; ``contacts_alternate`` where ``run_gates(alternate=True)`` (:mod:`.gates`).
 
 ``python -m hybridmimic_rl.motion.quality data/motions`` prints the library's gate report
 (:mod:`.report`).
