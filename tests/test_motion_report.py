@@ -5,6 +5,7 @@ gate, 2 for a folder without clips."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -60,11 +61,35 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-def test_report_of_the_library_passes_and_a_standing_clip_is_still(capsys):
-    assert main([str(MOTION_DIR)]) == 0  # the shipped library: every clip passes every gate
+# The retargeted CMU clips fail the ZMP gate (all seven: the T1's hips are wider than the scaled
+# human's, so in single support the CoM stays between the feet; docs/MOTIONS.md, "Gates of the
+# mocap clips") and five fail joint speed. Pinned here so that any change, a fixed clip or a new
+# failure, shows; the built-in clips pass every gate.
+MOCAP_FAILS = {
+    "backstep_cmu": {"zmp"},
+    "jump_cmu": {"zmp", "joint_speed"},
+    "kick_cmu": {"zmp", "joint_speed"},
+    "run_circle_cmu": {"zmp", "joint_speed"},
+    "sidestep_cmu": {"zmp"},
+    "walk_cmu": {"zmp", "joint_speed"},
+    "walk_to_squat_cmu": {"zmp", "joint_speed"},
+}
+
+
+def test_report_of_the_library_built_ins_pass_and_mocap_clips_fail_only_zmp_and_speed(capsys):
+    assert main([str(MOTION_DIR)]) == 1  # a clip fails a gate: exit code 1
     r = rows(capsys.readouterr().out)
     assert r["arm_wave"][3] == "0.0 / 0.0" and r["arm_wave"][4] == "0.0"  # feet never move, never lift
-    assert {"walk_to_squat_cmu", "backstep_cmu", "run_circle_cmu", "walk_to_kneel"} <= set(r)
+    built_ins = {name for name, row in r.items() if row[1] == "built-in"}
+    assert {"walk", "walk_to_kneel", "run_circle", "jump"} <= built_ins
+    for name in built_ins:
+        assert re.fullmatch(r"all \d+ pass \|", r[name][-1]), (name, r[name][-1])
+    mocap = {name: row[-1].removesuffix(" |") for name, row in r.items() if row[1] == "mocap"}
+    assert set(mocap) == set(MOCAP_FAILS)
+    for name, gates in mocap.items():
+        assert gates.startswith("FAIL "), (name, gates)
+        failed = {part.split()[0] for part in gates[len("FAIL "):].split("; ")}
+        assert failed == MOCAP_FAILS[name], (name, gates)
 
 
 def standing(T: int = 50) -> np.ndarray:
