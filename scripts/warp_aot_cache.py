@@ -37,6 +37,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+# The Table V tasks (all four variants) give the same 60 module ids as these (docs/PERF.md)
 DEFAULT_TASKS = ("T1-Walk-Hybrid", "T1-Walk-BeyondMimic")
 LOAD_LINE = re.compile(r"Module (\S+) ([0-9a-f]{7}) load on device 'cuda:\d+'")
 
