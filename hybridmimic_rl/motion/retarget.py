@@ -21,8 +21,11 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
 5. whole-body IK (:mod:`.retarget_solve`), stance soles weighted 10x, joint limits hard, feet above
    the floor; frames where the root jumps out and back by more than half the glitch limit are
    listed in ``meta["root_spikes"]`` (:func:`~.retarget_solve.spike_frames`);
-6. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
-7. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
+6. **stance balance** (``balance``, on by default): the CoM's xy from ZMP preview control on the
+   pinned feet and the schedule, the pelvis shifted by the CoM change and the legs solved again
+   (:mod:`.retarget_balance`);
+7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
+8. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
 """
 
@@ -35,8 +38,9 @@ import numpy as np
 from .bvh import BVHMotion, parse_bvh
 from .clip import MotionClip, clip_from_trajectory
 from .glitch import Glitch
-from .quality import schedule_meta
+from .quality import kinematics, schedule_meta
 from .resample import check_rate
+from .retarget_balance import balance_stance, blend_flight_com
 from .retarget_checks import check_skeleton, check_source_rate, check_trim
 from .retarget_contacts import contact_schedule, flight_frames, human_flights
 from .retarget_flight import make_flights_ballistic
@@ -63,13 +67,14 @@ def retarget_bvh(
     start: float | None = None,
     end: float | None = None,
     time_scale: str = "auto",
+    balance: bool = True,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
     ``start``/``end``: the action window in seconds of the BVH (frame 1 = 0 s), default the whole
     clip; ``time_scale``: ``auto`` | ``froude`` | ``none`` (:func:`time_factor_for`). Bad input
     (rate, skeleton, window, pose) raises :class:`~.retarget_checks.RetargetInputError` before
-    the IK runs.
+    the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; on by default).
     """
     from robots.t1.constants import JOINT_NAMES
 
@@ -91,9 +96,15 @@ def retarget_bvh(
     kp, _ = human_keypoints(motion.path, raw, src_fps, fps, t0, t1, factor)
     T = kp["hips"].shape[0]
     stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor))
-    tg = build_targets(kp, fps, dims, stance, scale)
+    tg = build_targets(kp, fps, dims, stance, scale, flat_single=balance)
     qpos = solve(tg)
-    qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve)
+    shift, com = np.zeros((T, 3)), None
+    if balance:
+        q0 = qpos
+        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve)
+        shift = qpos[:, :3] - q0[:, :3]
+        com = blend_flight_com(com, kinematics(qpos).com, flight)
+    qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve, com=com)
     spikes = spike_frames(qpos, fps)
     qpos = ground_align(qpos, stance)
     meta = {"source": motion.path, "generator": "retarget", "scale": scale, "fps": fps,
@@ -103,6 +114,8 @@ def retarget_bvh(
             "flights": flights, "rejected_flights": rejected,
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
             "com_flight_correction_m": float(np.abs(delta).max()), "root_spikes": spikes,
+            "balance": bool(balance),
+            "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, stance

@@ -76,15 +76,19 @@ def shifted_targets(tg: dict[str, np.ndarray], delta: np.ndarray, flight: np.nda
 
 
 def make_flights_ballistic(qpos: np.ndarray, tg: dict[str, np.ndarray], flight: np.ndarray, fps: float,
-                           solve) -> tuple[np.ndarray, np.ndarray]:
+                           solve, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Steps 1-4 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
     com_weight=)`` is the IK (:func:`.retarget_solve.solve`). Returns the new ``qpos`` and the
-    CoM correction ``delta``."""
-    com = kinematics(qpos).com
+    CoM correction ``delta``. ``com (T, 3)``: the CoM path to correct instead of ``qpos``'s (the
+    stance balance's, :mod:`.retarget_balance`); its CoM task then stays on over the whole clip,
+    so the stance frames keep that CoM."""
+    hold = com is not None
+    com = kinematics(qpos).com if com is None else com
     delta = ballistic_correction(com, flight, fps)
     if not np.any(delta):
         return qpos, delta
-    q = solve(shifted_targets(tg, delta, flight), com=com + delta, com_weight=pin_weight(flight))
+    weight = np.ones(qpos.shape[0]) if hold else pin_weight(flight)
+    q = solve(shifted_targets(tg, delta, flight), com=com + delta, com_weight=weight)
     kin = kinematics(q)
     residual = com + delta - kin.com
     # the root moves the whole robot; keep the feet in the air above the floor

@@ -35,6 +35,7 @@ from .retarget_keypoints import frame_from_axes
 TOE_EDGE = 0.1115  # m, foot-box half length (sole site to toe/heel edge)
 BLEND = 4  # frames over which stance pinning fades in/out (position)
 BLEND_TURN = 8  # frames over which the pinned heading and pitch fade into the human foot's after lift-off
+HEEL_RAMP = 5  # frames over which a stance foot's heel lift fades in after the other foot lands
 LAND_FRAMES = 3  # frames at the start of a stance that set where the foot is pinned
 SWING_CLEAR = 0.012  # m, lowest foot point above the floor in swing (the clip labels contact below 7 mm)
 CLEAR_SMOOTH = 5  # frames: moving average of the human foot clearance (the toe tip is a noisy keypoint)
@@ -128,8 +129,19 @@ def pin_weight(st: np.ndarray) -> np.ndarray:
     return w_prev + w_next
 
 
-def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.ndarray, clear: np.ndarray
-                 ) -> dict[str, np.ndarray]:
+def heel_allowance(other: np.ndarray, n: int = HEEL_RAMP) -> np.ndarray:
+    """``(T,)`` in [0, 1]: 0 while the other foot ``other (T,)`` is off the floor, rising with a
+    minimum-jerk ramp over ``n`` frames after it lands (the heel of a single-support foot stays
+    down: a foot on its toe edge alone is a support of no area, where no ZMP margin exists)."""
+    out = np.zeros(other.shape[0])
+    for a, b in stance_intervals(other):
+        k = np.arange(b - a)
+        out[a:b] = min_jerk(np.clip((k + 1) / max(n, 1), 0.0, 1.0))
+    return out
+
+
+def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.ndarray, clear: np.ndarray,
+                 heel: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Sole position, yaw and pitch targets of foot ``s`` (``"l"``/``"r"``) from its T1-placed
     ankle ``(T,3)``, its stance ``st (T,)`` and the human foot's clearance ``clear (T,)`` (its
     lowest point above the floor, scaled to the T1).
@@ -138,7 +150,9 @@ def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.nd
     landing heading; the foot is flat, or rolls about that edge (heel up) as far as the human
     foot pitches up from its stance median (toe-off). Outside a stance the pinned poses of the
     stance frames before and after blend into the human foot's pose over ``BLEND`` frames (its
-    heading and pitch over ``BLEND_TURN`` frames after a lift-off)."""
+    heading and pitch over ``BLEND_TURN`` frames after a lift-off). ``heel (T,)`` in [0, 1]
+    (:func:`heel_allowance`): the share of the human heel lift the stance foot makes (all of it
+    if None)."""
     foot_v = kp[f"{s}_toe"] - kp[f"{s}_ankle"]
     fwd = np.cross(kp[f"{s}_foot_left"], [0.0, 0.0, 1.0])
     yaw = np.unwrap(np.arctan2(fwd[:, 1], fwd[:, 0]))
@@ -152,7 +166,7 @@ def foot_targets(kp: dict[str, np.ndarray], s: str, ankle: np.ndarray, st: np.nd
         y = float(np.mean(yaw[land]))
         heading = np.array([np.cos(y), np.sin(y)])
         toe = sole[land, :2].mean(axis=0) + TOE_EDGE * heading  # the pinned toe edge
-        p = np.clip(pitch[a:b], 0.0, None)  # heel up only
+        p = np.clip(pitch[a:b], 0.0, None) * (1.0 if heel is None else heel[a:b])  # heel up only
         pin_sole[a:b, :2] = toe - TOE_EDGE * np.cos(p)[:, None] * heading
         pin_sole[a:b, 2] = TOE_EDGE * np.sin(p)
         pin_yaw[a:b], pin_pitch[a:b] = y, p
@@ -180,10 +194,12 @@ def smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.stack([pad[k : k + x.shape[0]] for k in range(2 * h + 1)]).mean(axis=0)
 
 
-def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, stance: np.ndarray, scale: float
-                  ) -> dict[str, np.ndarray]:
+def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, stance: np.ndarray, scale: float,
+                  flat_single: bool = False) -> dict[str, np.ndarray]:
     """Per-frame IK targets (pelvis pose, trunk orientation, knees, soles with yaw/pitch, elbows,
-    hands) of keypoints ``kp`` (at ``fps``) at spatial ``scale``, the feet pinned on ``stance (T,2)``."""
+    hands) of keypoints ``kp`` (at ``fps``) at spatial ``scale``, the feet pinned on ``stance (T,2)``.
+    ``flat_single``: a stance foot lifts its heel only once the other foot stands
+    (:func:`heel_allowance`; the stance balance, :mod:`.retarget_balance`, needs a support with area)."""
     arm_h = np.median(np.linalg.norm(kp["l_shoulder"] - kp["l_elbow"], axis=1))
     fore_h = np.median(np.linalg.norm(kp["l_elbow"] - kp["l_hand"], axis=1))
     hip_c = 0.5 * (kp["l_hip"] + kp["r_hip"])
@@ -198,7 +214,8 @@ def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, stance: n
         hip_t1 = pelvis + np.einsum("tij,j->ti", R_pelvis, [0.0, sign * dims.hip_half_width, 0.0])
         tg[f"{s}_knee"] = hip_t1 + scale * (kp[f"{s}_knee"] - kp[f"{s}_hip"])
         ankle = hip_t1 + scale * (kp[f"{s}_ankle"] - kp[f"{s}_hip"])
-        for key, v in foot_targets(kp, s, ankle, stance[:, i], scale * clearance[:, i]).items():
+        heel = heel_allowance(stance[:, 1 - i]) if flat_single else None
+        for key, v in foot_targets(kp, s, ankle, stance[:, i], scale * clearance[:, i], heel).items():
             tg[f"{s}_{key}"] = v
         sh_t1 = trunk_pos + np.einsum("tij,j->ti", R_trunk, dims.shoulder_in_trunk[i])
         up_dir = kp[f"{s}_elbow"] - kp[f"{s}_shoulder"]
