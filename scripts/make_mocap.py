@@ -34,6 +34,10 @@ from hybridmimic_rl.motion.retarget import retarget_bvh
 SHARED_SRC = REPO_ROOT.parent / "shared" / "mocap" / "cmu"
 EXCERPT_DIR = REPO_ROOT / "data" / "mocap" / "cmu"
 FPS = 50.0
+# Clips retargeted without the stance balance step (retarget_bvh(balance=False), the retargeter
+# before it): with it they fail a kinematic gate, or still fail ZMP while their joint speed gets
+# worse (docs/MOTIONS.md, "Stance balance").
+NO_BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "run_circle_cmu", "walk_cmu", "walk_to_squat_cmu"}
 
 
 def bvh_file(src: MocapSource, shared: Path) -> Path:
@@ -47,7 +51,8 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     appended to ``dynamic_failed``."""
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
-    clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale)
+    clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale,
+                           balance=src.name not in NO_BALANCE)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
     first, last = clip.meta["bvh_frames"]

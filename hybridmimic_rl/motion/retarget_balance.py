@@ -83,16 +83,17 @@ def zmp_reference(tg: dict[str, np.ndarray], stance: np.ndarray, fps: float) -> 
 def preview_height(z: np.ndarray, fps: float) -> np.ndarray:
     """The height the preview model uses: the IK CoM height smoothed over ``Z_SMOOTH_S`` (its
     frame-to-frame second differences are noise of several m/s^2), with downward accelerations
-    limited to ``-g`` (a flight's; the cart-table model has no force below that)."""
+    limited to ``-g`` (a flight's; the cart-table model has no force below that; if that does not
+    converge, a constant height)."""
     zs = gaussian_filter1d(np.asarray(z, dtype=np.float64), Z_SMOOTH_S * fps, mode="nearest")
     dt = 1.0 / fps
-    for _ in range(50):  # limit z_ddot >= -g by lifting the offending frames a little
+    for _ in range(200):  # limit z_ddot >= -g: lowering frame k by e raises its z_ddot by 2 e / dt^2
         zdd = second_difference(zs[:, None], dt)[:, 0]
-        bad = np.flatnonzero(zdd[1:-1] < -GRAVITY + 1e-3) + 1
+        bad = np.flatnonzero(zdd[1:-1] < -GRAVITY + 0.01) + 1
         if bad.size == 0:
-            break
-        zs[bad] += (-GRAVITY + 1e-3 - zdd[bad]) * dt**2 / 2.0 + 1e-9
-    return zs
+            return zs
+        zs[bad] -= (-GRAVITY + 0.02 - zdd[bad]) * dt**2 / 2.0
+    return np.full_like(zs, np.median(zs))  # not reached on the library's clips: constant height
 
 
 def balanced_com(com: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, fps: float) -> np.ndarray:

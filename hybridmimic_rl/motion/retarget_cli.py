@@ -5,7 +5,8 @@
 
 Options: ``--fps`` (output rate, 1-1000 Hz, default 50), ``--start`` / ``--end`` (action window,
 seconds of the BVH; one file only), ``--time-scale auto|froude|none`` (:mod:`.retarget_timing`),
-``--compact`` (write :mod:`.compact` files), ``--keep-failed`` (write a clip that fails a quality
+``--compact`` (write :mod:`.compact` files), ``--no-balance`` (skip the stance balance step,
+:mod:`.retarget_balance`), ``--keep-failed`` (write a clip that fails a quality
 gate anyway, to inspect it; the exit code stays 1).
 
 One file: bad input gives one line on stderr, exit 2, nothing written. The tracking glitches that
@@ -74,13 +75,16 @@ def build_parser() -> OneLineParser:
     p.add_argument("--time-scale", choices=TIME_SCALES, default="auto",
                    help="auto: Froude t'=t*sqrt(s) if the clip has a flight phase; froude; none")
     p.add_argument("--compact", action="store_true", help="write compact files (root pose + joints)")
+    p.add_argument("--no-balance", dest="balance", action="store_false",
+                   help="skip the stance balance step (ZMP preview CoM over the pinned feet; on by default)")
     p.add_argument("--keep-failed", action="store_true",
                    help="write a clip that fails a quality gate anyway (to inspect it); exit code stays 1")
     return p
 
 
 def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: float | None,
-                 time_scale: str, compact: bool, keep_failed: bool = False) -> ClipReport:
+                 time_scale: str, compact: bool, keep_failed: bool = False, balance: bool = True
+                 ) -> ClipReport:
     """Retarget ``src``, gate it and write ``dst`` (not on bad input, nor on a failed gate unless
     ``keep_failed``). Input errors are caught into the report's ``error``; bugs propagate."""
     from .clip import save_clip
@@ -91,7 +95,7 @@ def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: flo
     rep = ClipReport(src.stem)
     t0 = time.perf_counter()
     try:
-        clip, _ = retarget_bvh(src, fps=fps, start=start, end=end, time_scale=time_scale)
+        clip, _ = retarget_bvh(src, fps=fps, start=start, end=end, time_scale=time_scale, balance=balance)
     except INPUT_ERRORS as e:
         rep.error = one_line(e)
         return rep
@@ -155,7 +159,7 @@ def run_batch(a) -> int:
     for i, src in enumerate(files):
         progress(i, len(files), src.name)
         reports.append(retarget_one(src, a.output / f"{src.stem}.npz", a.fps, None, None,
-                                    a.time_scale, a.compact, a.keep_failed))
+                                    a.time_scale, a.compact, a.keep_failed, a.balance))
     progress(len(files), len(files), "done")
     print(summary_table(reports))
     failed = [r.name for r in reports if r.error]
@@ -168,7 +172,8 @@ def run_single(a) -> int:
     """One BVH file to one clip (see the module docstring)."""
     if a.output.is_dir():
         return fail(PROG, f"{a.output}: output is a folder; give the .npz file to write")
-    rep = retarget_one(a.input, a.output, a.fps, a.start, a.end, a.time_scale, a.compact, a.keep_failed)
+    rep = retarget_one(a.input, a.output, a.fps, a.start, a.end, a.time_scale, a.compact, a.keep_failed,
+                       a.balance)
     if not rep.gates:  # input error: nothing was made
         return fail(PROG, rep.error)
     print(f"{a.input}: {rep.frames} frames at {a.fps:g} fps, scale {rep.scale:.3f}, time factor "
