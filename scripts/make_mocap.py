@@ -37,7 +37,7 @@ FPS = 50.0
 # Clips retargeted without the stance balance step (retarget_bvh(balance=False), the retargeter
 # before it): with it they fail a kinematic gate, or still fail ZMP while their joint speed gets
 # worse (docs/MOTIONS.md, "Stance balance").
-NO_BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "run_circle_cmu", "walk_cmu", "walk_to_squat_cmu"}
+NO_BALANCE = {"backstep_cmu", "jump_cmu", "run_circle_cmu", "walk_cmu", "walk_to_squat_cmu"}
 
 
 def bvh_file(src: MocapSource, shared: Path) -> Path:
