@@ -61,16 +61,17 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-# The retargeted CMU clips fail the ZMP gate (all seven: the T1's hips are wider than the scaled
-# human's, so in single support the CoM stays between the feet; docs/MOTIONS.md, "Gates of the
-# mocap clips") and five fail joint speed. Pinned here so that any change, a fixed clip or a new
-# failure, shows; the built-in clips pass every gate.
+# The retargeted CMU clips fail the ZMP gate (six of seven: the T1's hips are wider than the scaled
+# human's, so without the stance balance step in single support the CoM stays between the feet;
+# docs/MOTIONS.md, "Gates of the mocap clips"; sidestep_cmu, retargeted with the balance step,
+# passes every gate, kick_cmu with it still fails zmp) and five fail joint speed. Pinned here so
+# that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": {"zmp"},
     "jump_cmu": {"zmp", "joint_speed"},
     "kick_cmu": {"zmp", "joint_speed"},
     "run_circle_cmu": {"zmp", "joint_speed"},
-    "sidestep_cmu": {"zmp"},
+    "sidestep_cmu": set(),
     "walk_cmu": {"zmp", "joint_speed"},
     "walk_to_squat_cmu": {"zmp", "joint_speed"},
 }
@@ -87,6 +88,9 @@ def test_report_of_the_library_built_ins_pass_and_mocap_clips_fail_only_zmp_and_
     mocap = {name: row[-1].removesuffix(" |") for name, row in r.items() if row[1] == "mocap"}
     assert set(mocap) == set(MOCAP_FAILS)
     for name, gates in mocap.items():
+        if not MOCAP_FAILS[name]:
+            assert re.fullmatch(r"all \d+ pass", gates), (name, gates)
+            continue
         assert gates.startswith("FAIL "), (name, gates)
         failed = {part.split()[0] for part in gates[len("FAIL "):].split("; ")}
         assert failed == MOCAP_FAILS[name], (name, gates)
