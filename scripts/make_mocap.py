@@ -3,6 +3,8 @@
     python scripts/make_mocap.py [--only NAME ...] [--src DIR] [--out DIR]
 
 For each clip: retarget the BVH (trim window and time scale from its source entry) at 50 fps,
+with the stance balance step (:mod:`hybridmimic_rl.motion.retarget_balance`) unless the clip is
+in ``NO_BALANCE``,
 run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`) and, **only if every
 gate passes**, write a compact clip with the
 provenance (source, licence, acknowledgement, frames used of the trial) in its meta; print the

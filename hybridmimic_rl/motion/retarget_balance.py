@@ -93,7 +93,7 @@ def preview_height(z: np.ndarray, fps: float) -> np.ndarray:
         if bad.size == 0:
             return zs
         zs[bad] -= (-GRAVITY + 0.02 - zdd[bad]) * dt**2 / 2.0
-    return np.full_like(zs, np.median(zs))  # not reached on the library's clips: constant height
+    return np.full_like(zs, np.median(zs))  # no convergence: constant height
 
 
 def balanced_com(com: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, fps: float) -> np.ndarray:
