@@ -213,7 +213,7 @@ def test_batch_folder_with_a_bad_file_and_a_failing_clip(tmp_path, capsys):
     assert "FAILED (not written):" in rows["broken"]
     assert "skeleton lacks joint(s) 'RightFoot'" in rows["broken"]
     # (with the stance balance step, on by default, the excerpt skates 0.22 m/s; 0.1x without it)
-    assert "FAILED (not written): gates failed: glitch" in rows["kick"] and "foot_skate 0." in rows["kick"]
+    assert "FAILED (not written): gates failed: glitch" in rows["kick"] and "foot_skate 0.2" in rows["kick"]
     assert "| FAIL " in rows["kick"] and rows["back"].endswith("| written |") and "FAIL" not in rows["back"]
     assert "1 of 3 clips written" in cap.out and "failed: broken, kick" in cap.out
     assert "[" + "#" * 30 + "] 3/3" in cap.err  # the progress bar reached the end
