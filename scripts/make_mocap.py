@@ -3,8 +3,8 @@
     python scripts/make_mocap.py [--only NAME ...] [--src DIR] [--out DIR]
 
 For each clip: retarget the BVH (trim window and time scale from its source entry) at 50 fps,
-with the stance balance step (:mod:`hybridmimic_rl.motion.retarget_balance`) unless the clip is
-in ``NO_BALANCE``,
+with the stance balance step (:mod:`hybridmimic_rl.motion.retarget_balance`) for the clips in
+``BALANCE``,
 run the quality gates (:func:`hybridmimic_rl.motion.quality.clip_gates`) and, **only if every
 gate passes**, write a compact clip with the
 provenance (source, licence, acknowledgement, frames used of the trial) in its meta; print the
@@ -36,10 +36,10 @@ from hybridmimic_rl.motion.retarget import retarget_bvh
 SHARED_SRC = REPO_ROOT.parent / "shared" / "mocap" / "cmu"
 EXCERPT_DIR = REPO_ROOT / "data" / "mocap" / "cmu"
 FPS = 50.0
-# Clips retargeted without the stance balance step (retarget_bvh(balance=False), the retargeter
-# before it): with it they fail a kinematic gate, or still fail ZMP while their joint speed gets
-# worse (docs/MOTIONS.md, "Stance balance").
-NO_BALANCE = {"backstep_cmu", "jump_cmu", "run_circle_cmu", "walk_cmu", "walk_to_squat_cmu"}
+# Clips retargeted with the stance balance step (retarget_bvh(balance=True)); the others fail a
+# kinematic gate with it, or still fail ZMP while their joint speed gets worse (docs/MOTIONS.md,
+# "Stance balance"), and are made without it, as before the step.
+BALANCE = {"kick_cmu", "sidestep_cmu"}
 
 
 def bvh_file(src: MocapSource, shared: Path) -> Path:
@@ -54,7 +54,7 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale,
-                           balance=src.name not in NO_BALANCE)
+                           balance=src.name in BALANCE)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
     first, last = clip.meta["bvh_frames"]

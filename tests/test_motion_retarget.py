@@ -127,8 +127,7 @@ def test_jump_flight_is_ballistic_on_every_frame(retargeted):
 
 
 def test_trim_window_and_frames_used():
-    # kinematic (no stance balance, which moves this crouch's pelvis back by up to 20 cm)
-    clip, _ = retarget_bvh(JUMP, start=0.5, end=1.5, time_scale="none", balance=False)
+    clip, _ = retarget_bvh(JUMP, start=0.5, end=1.5, time_scale="none")
     assert clip.meta["bvh_frames"] == [1 + 30, 1 + 90]  # 0.5 s and 1.5 s at 60 fps
     assert clip.meta["trim_s"] == [0.5, 1.5] and clip.num_frames == 51  # 1.0 s at 50 fps
     assert np.linalg.norm(clip.body_pos_w[0, 0, :2]) < 0.12  # starts at the origin (crouched: trunk ahead)
@@ -212,8 +211,7 @@ def test_batch_folder_with_a_bad_file_and_a_failing_clip(tmp_path, capsys):
     assert set(rows) == {"clip", "back", "broken", "kick"}
     assert "FAILED (not written):" in rows["broken"]
     assert "skeleton lacks joint(s) 'RightFoot'" in rows["broken"]
-    # (with the stance balance step, on by default, the excerpt skates 0.22 m/s; 0.1x without it)
-    assert "FAILED (not written): gates failed: glitch" in rows["kick"] and "foot_skate 0.2" in rows["kick"]
+    assert "FAILED (not written): gates failed: glitch" in rows["kick"] and "foot_skate 0.1" in rows["kick"]
     assert "| FAIL " in rows["kick"] and rows["back"].endswith("| written |") and "FAIL" not in rows["back"]
     assert "1 of 3 clips written" in cap.out and "failed: broken, kick" in cap.out
     assert "[" + "#" * 30 + "] 3/3" in cap.err  # the progress bar reached the end

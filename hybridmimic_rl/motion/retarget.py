@@ -21,9 +21,10 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
 5. whole-body IK (:mod:`.retarget_solve`), stance soles weighted 10x, joint limits hard, feet above
    the floor; frames where the root jumps out and back by more than half the glitch limit are
    listed in ``meta["root_spikes"]`` (:func:`~.retarget_solve.spike_frames`);
-6. **stance balance** (``balance``, on by default): the CoM's xy from ZMP preview control on the
-   pinned feet and the schedule, the pelvis shifted by the CoM change and the legs solved again
-   (:mod:`.retarget_balance`);
+6. **stance balance** (``balance``, opt-in; off by default: it balances 2 of the 7 library clips
+   and takes pinned feet out of reach on 3, docs/MOTIONS.md "Stance balance"): the CoM's xy from
+   ZMP preview control on the pinned feet and the schedule, the pelvis shifted by the CoM change
+   and the legs solved again (:mod:`.retarget_balance`);
 7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
 8. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
@@ -67,14 +68,14 @@ def retarget_bvh(
     start: float | None = None,
     end: float | None = None,
     time_scale: str = "auto",
-    balance: bool = True,
+    balance: bool = False,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
     ``start``/``end``: the action window in seconds of the BVH (frame 1 = 0 s), default the whole
     clip; ``time_scale``: ``auto`` | ``froude`` | ``none`` (:func:`time_factor_for`). Bad input
     (rate, skeleton, window, pose) raises :class:`~.retarget_checks.RetargetInputError` before
-    the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; on by default).
+    the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default).
     """
     from robots.t1.constants import JOINT_NAMES
 

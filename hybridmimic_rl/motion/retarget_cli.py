@@ -5,8 +5,8 @@
 
 Options: ``--fps`` (output rate, 1-1000 Hz, default 50), ``--start`` / ``--end`` (action window,
 seconds of the BVH; one file only), ``--time-scale auto|froude|none`` (:mod:`.retarget_timing`),
-``--compact`` (write :mod:`.compact` files), ``--no-balance`` (skip the stance balance step,
-:mod:`.retarget_balance`), ``--keep-failed`` (write a clip that fails a quality
+``--compact`` (write :mod:`.compact` files), ``--balance`` (the stance balance step,
+:mod:`.retarget_balance`; off by default), ``--keep-failed`` (write a clip that fails a quality
 gate anyway, to inspect it; the exit code stays 1).
 
 One file: bad input gives one line on stderr, exit 2, nothing written. The tracking glitches that
@@ -75,15 +75,15 @@ def build_parser() -> OneLineParser:
     p.add_argument("--time-scale", choices=TIME_SCALES, default="auto",
                    help="auto: Froude t'=t*sqrt(s) if the clip has a flight phase; froude; none")
     p.add_argument("--compact", action="store_true", help="write compact files (root pose + joints)")
-    p.add_argument("--no-balance", dest="balance", action="store_false",
-                   help="skip the stance balance step (ZMP preview CoM over the pinned feet; on by default)")
+    p.add_argument("--balance", action="store_true",
+                   help="the stance balance step (ZMP preview CoM over the pinned feet; off by default)")
     p.add_argument("--keep-failed", action="store_true",
                    help="write a clip that fails a quality gate anyway (to inspect it); exit code stays 1")
     return p
 
 
 def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: float | None,
-                 time_scale: str, compact: bool, keep_failed: bool = False, balance: bool = True
+                 time_scale: str, compact: bool, keep_failed: bool = False, balance: bool = False
                  ) -> ClipReport:
     """Retarget ``src``, gate it and write ``dst`` (not on bad input, nor on a failed gate unless
     ``keep_failed``). Input errors are caught into the report's ``error``; bugs propagate."""
