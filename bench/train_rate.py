@@ -26,7 +26,6 @@ import datetime
 import json
 import re
 import statistics
-import sys
 from pathlib import Path
 
 PROGRESS = re.compile(r"^\[train\] it\s+(\d+)/\d+ \|.*\|\s+(\d+) steps/s \|")
@@ -118,4 +117,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    sys.exit(main() and 0)
+    main()
