@@ -10,6 +10,7 @@ import json
 import pytest
 from support import make_sway_clip, train_tiny
 
+from hybridmimic_rl.eval import paper_table as P
 from hybridmimic_rl.eval import sim2sim as S
 from hybridmimic_rl.eval import table as T
 
@@ -69,6 +70,30 @@ def test_marks_best_and_second_best_per_task_and_metric():
     assert float(by[("walk", "hybrid")][KEYS[0] + "_mean"]) == 0.30
     bm = by[("walk", "beyondmimic")]
     assert bm["successes"] == "2" and bm["success_rate"] == "0.6667"
+
+
+def test_paper_rows_follow_their_task_unmarked_and_only_for_the_variants_present():
+    cells = hand_made()  # walk: all four variants (the paper has no sim-to-sim walk); jump: two
+    md = T.table_markdown(cells, "caption")
+    lines = md.splitlines()
+    jump = [i for i, line in enumerate(lines) if "| jump |" in line][0]
+    # Table V's jump rows as printed in the paper (hand-copied here from paper/hybridmimic.tex)
+    assert lines[jump + 2:] == [
+        "|  | *paper: BeyondMimic* | *0.4670 ± 0.018* | *0.2794 ± 0.010* | *0.2827 ± 0.006* "
+        "| *0.5346 ± 0.001* | *1.4305 ± 0.002* | – |",
+        "|  | *paper: HybridMimic* | *0.3926 ± 0.017* | *0.2217 ± 0.009* | *0.1521 ± 0.005* "
+        "| *0.2306 ± 0.002* | *0.5548 ± 0.003* | – |",
+    ]
+    assert "paper" not in "\n".join(lines[:jump])  # no paper walk rows (its walk is sim-to-real)
+    assert "paper" not in T.table_markdown(cells, "caption", paper=False)
+    # the paper's rows take no part in the marks: the jump cells' marks are the same without them
+    assert "| jump | BeyondMimic | **0.1000 ± 0.0100**" in md and "|  | HybridMimic | <u>0.9000" in md
+    assert T.paper_caption(cells).startswith(" *paper:*") and T.paper_caption(cells[:4]) == ""
+    kneel = [cell("walk_to_kneel", "hybrid_fcs_rtc", [0.1] * 5)]
+    assert T.table_markdown(kneel).splitlines()[-1].startswith(
+        "|  | *paper: HybridMimic+FCS-RTC* | *0.3641 ± 0.015* | *0.2633 ± 0.013* |")
+    assert P.PAPER_SIM2SIM["run_circle"]["hybrid"][1] == ("0.2622", "0.010")
+    assert P.PAPER_SIM2SIM["walk_to_kneel"]["hybrid"][1] == ("0.2366", "0.008")
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,11 @@ underlined), and the per-run success (the deploy rollout did not fall).
 ``python -m hybridmimic_rl.eval.sim2sim --table CKPT [CKPT ...] --out-dir DIR [--runs 16] [--shift ...]``
 (the command line :mod:`hybridmimic_rl.eval.sim2sim` calls this module, which imports the
 evaluation library :mod:`hybridmimic_rl.eval.sim2sim_eval`, never the command line) writes
-``DIR/table.md`` (Markdown: ``**best**``, ``<u>second</u>``), ``DIR/table.csv`` (one row per cell,
-a ``<metric>_mark`` column: ``best`` / ``second`` / empty), ``DIR/runs.csv`` (one row per run),
-``DIR/table.json`` (every cell's full report) and the paper's Figs. 3-5 per task
+``DIR/table.md`` (Markdown: ``**best**``, ``<u>second</u>``; after each task of the paper's
+sim-to-sim Table V its own rows of the same variants, in italics, for reference:
+:mod:`.paper_table`), ``DIR/table.csv`` (one row per cell, a ``<metric>_mark`` column: ``best`` /
+``second`` / empty), ``DIR/runs.csv`` (one row per run), ``DIR/table.json`` (every cell's full
+report, the paper's rows of the tasks) and the paper's Figs. 3-5 per task
 (:mod:`hybridmimic_rl.eval.figures`). Every cell runs the same shifts with the same seeds, so run
 ``i`` of every cell meets the same perturbed robot (a paired comparison). A task is the clip the
 checkpoint is evaluated on (its file stem or built-in name).
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybridmimic_rl.eval.inputs import Sim2SimError
+from hybridmimic_rl.eval.paper_table import PAPER_SIM2SIM, paper_rows
 from hybridmimic_rl.eval.report import COLUMNS, fmt
 from hybridmimic_rl.rl.preflight import InputError
 
@@ -101,7 +104,10 @@ def caption(cfg) -> str:
     )
 
 
-def table_markdown(cells: list[Cell], title: str = "") -> str:
+def table_markdown(cells: list[Cell], title: str = "", paper: bool = True) -> str:
+    """Table V in Markdown. With ``paper``, each task's cells are followed by the paper's own
+    sim-to-sim rows of the same variants (:mod:`.paper_table`), labelled ``paper: <model>``, in
+    italics, unmarked, success "–" (the paper reports none)."""
     mk = marks(cells)
     head = "| Task | Model | " + " | ".join(t for _, t in COLUMNS) + " | Success |"
     lines = ([title, ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 3)]
@@ -117,7 +123,24 @@ def table_markdown(cells: list[Cell], title: str = "") -> str:
             row.append({"best": f"**{s}**", "second": f"<u>{s}</u>"}.get(mk.get((i, m), ""), s))
         row.append(f"{c.successes}/{len(c.runs)}")
         lines.append("| " + " | ".join(row) + " |")
+        last_of_task = i + 1 == len(cells) or cells[i + 1].task != c.task
+        if paper and last_of_task:
+            variants = [x.variant for x in cells if x.task == c.task]
+            for v, values in paper_rows(c.task, variants):
+                label = VARIANT_LABELS.get(v, v)
+                cols = ["", f"*paper: {label}*", *(f"*{m} ± {sd}*" for m, sd in values), "–"]
+                lines.append("| " + " | ".join(cols) + " |")
     return "\n".join(lines)
+
+
+def paper_caption(cells: list[Cell]) -> str:
+    """The caption's sentence on the paper rows, or "" where no task has any."""
+    tasks = dict.fromkeys(c.task for c in cells)
+    if not any(paper_rows(t, [c.variant for c in cells if c.task == t]) for t in tasks):
+        return ""
+    return (" *paper:* rows in italics are the paper's own Table V (Isaac Lab → MuJoCo, 256 trained "
+            "trajectories; hybridmimic_rl/eval/paper_table.py), beside ours for reference, "
+            "not marked.")
 
 
 def table_csv(cells: list[Cell]) -> str:
@@ -216,12 +239,14 @@ def run_planned_table(plans: list, cfg, out_dir: Path, log=print) -> dict:
         traces[(cell.task, cell.variant)] = tr
         reports.append(report)
     cells = sorted_cells(cells)
-    md = table_markdown(cells, caption(cfg))
+    md = table_markdown(cells, caption(cfg) + paper_caption(cells))
     files = [out_dir / n for n in TABLE_FILES]
     files[0].write_text(md + "\n")
     files[1].write_text(table_csv(cells))
     files[2].write_text(runs_csv(cells))
-    atomic_write_json(files[3], {"format": TABLE_FORMAT, "caption": caption(cfg), "cells": reports})
+    paper = {t: PAPER_SIM2SIM[t] for t in dict.fromkeys(c.task for c in cells) if t in PAPER_SIM2SIM}
+    atomic_write_json(files[3], {"format": TABLE_FORMAT, "caption": caption(cfg), "cells": reports,
+                                 "paper_sim2sim": paper})  # fmt: skip
     for task in dict.fromkeys(c.task for c in cells):
         entries = [(c.label, c.variant, traces[(c.task, c.variant)]) for c in cells if c.task == task]
         files += task_figures(task, entries, out_dir)
