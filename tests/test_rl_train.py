@@ -225,6 +225,7 @@ def test_checkpoint_keeps_the_sampler_state_and_resume_restores_it(run2, tmp_pat
 
     def spy(self, n, init_at_random_ep_len=False):
         seen["failed_count"] = self.env.sampler.failed_count.clone()
+        seen["phase_s"], seen["bin_s"] = self.env.phase_s.clone(), self.env.cfg.command.bin_s
         return orig_learn(self, n, init_at_random_ep_len)
 
     HybridRunner.learn = spy
@@ -234,6 +235,18 @@ def test_checkpoint_keeps_the_sampler_state_and_resume_restores_it(run2, tmp_pat
         )
         run_training(setup, log_dir=tmp_path / "run")
         torch.testing.assert_close(seen["failed_count"], counts, rtol=0, atol=0)
+        # the first episodes are drawn from the restored statistics, not the empty sampler's: all
+        # the failures in the last bin (the forward kernel reaches no other: it stops at the clip's
+        # end), so every env starts in it, up to the uniform floor's share (< 1e-5 here)
+        last = saved["failed_count"].numel() - 1
+        saved["failed_count"] = torch.zeros(last + 1)
+        saved["failed_count"][last] = 1e5
+        torch.save(ckpt, path)
+        setup = build_setup(
+            tiny_args(clip, tmp_path / "logs1", iters=1, extra=(f"resume={path}",)), cuda=False
+        )
+        run_training(setup, log_dir=tmp_path / "run1")
+        assert torch.all(seen["phase_s"] >= last * seen["bin_s"]), seen["phase_s"]
         saved["clip_bins"] = torch.tensor([99])
         bad = tmp_path / "other_bins.pt"
         torch.save(ckpt, bad)

@@ -388,7 +388,12 @@ class MimicEnv(VecEnv, ControllerViews):
         return {"sampler": self.sampler.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore the sampler's failure statistics and start every env's episode again from them:
+        the first episodes were drawn at construction from the empty (uniform) sampler."""
         self.sampler.load_state_dict(state["sampler"])
+        self._reset_masked(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), pushes=False)
+        policy, critic = self._compute_obs()
+        self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[self.num_envs])
 
     def close(self) -> None:
         self.sim.set_substep_hook(None)
