@@ -26,12 +26,13 @@ DT = 0.02
 NO_FAIL = [f"terminations.{k}.params.threshold=100" for k in ("anchor_height", "anchor_ori", "ee_height")]
 
 
-def save_stand_clip(path, frames: int = 76, jump_at: int | None = None) -> str:
+def save_stand_clip(path, frames: int = 76, jump_at: int | None = None, slide_m: float = 0.0) -> str:
     """A standing clip (default pose) of ``(frames - 1) / 50`` s; ``jump_at``: from that frame on the
-    whole reference is 1 m higher."""
+    whole reference is 1 m higher; ``slide_m``: the standing reference glides that far along x."""
     from hybridmimic_rl.motion import clip_from_trajectory, save_clip
 
     rp = np.tile([0.0, 0.0, C.DEFAULT_BASE_HEIGHT], (frames, 1))
+    rp[:, 0] = np.linspace(0.0, slide_m, frames)
     if jump_at is not None:
         rp[jump_at:, 2] += 1.0
     rq = np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1))
@@ -58,6 +59,7 @@ def setup(tmp_path_factory) -> dict:
         "ckpt": runner.last_saved,
         "stand": save_stand_clip(d / "stand.npz"),
         "jump": save_stand_clip(d / "jump.npz", jump_at=40),
+        "slide": save_stand_clip(d / "slide.npz", slide_m=0.6),
     }
 
 
@@ -108,6 +110,48 @@ def test_report_fields_and_no_failure_runs_to_the_clip_end(setup, tmp_path):
         assert 0.0 <= r[key] < 1.0, key
     # errors average every step but each episode's last: sum over episodes of (length - 1)
     assert r["spread"]["error_samples"] == sum(round(x / DT) - 1 for x in want)
+
+
+def test_travel_of_a_policy_that_stays_while_the_reference_glides_away(setup):
+    """The reference glides 0.6 m along x standing still; the (barely trained) policy keeps its feet
+    where they are: it reaches the clip's end (a success), yet it travels a small fraction of the
+    reference's way and ends about 0.6 m from it. A standing reference has no travel ratio."""
+    r = evaluate_on(setup, setup["slide"], NO_FAIL)
+    assert r["success_rate_from_start"] == 1.0
+    assert abs(r["travel_ratio_from_start"]) < 0.25, r["travel_ratio_from_start"]
+    assert 0.45 < r["final_xy_err_m_from_start"] < 0.75, r["final_xy_err_m_from_start"]
+    ep = r["from_start"]["per_episode"]
+    assert len(ep["travel_ratio"]) == EPISODES and all(x is not None for x in ep["travel_ratio"])
+    # spread starts: the last quarter of the clip glides 0.15 m (>= MIN_TRAVEL_M), each its own share
+    assert r["spread"]["travel_episodes"] == EPISODES
+    stand = evaluate_on(setup, setup["stand"], NO_FAIL)
+    assert stand["travel_ratio_from_start"] is None and stand["from_start"]["travel_episodes"] == 0
+    assert stand["final_xy_err_m_from_start"] < 0.2
+
+
+def test_travel_log_on_hand_made_positions():
+    """TravelLog against numbers worked out by hand: the robot goes (0.3, 0.1) while the reference
+    goes (0.5, 0); the ratio is 0.3 / 0.5, the final error |(0.3, 0.1) - (0.5, 0)|; an env whose
+    episode ended keeps its last live values; a reference that moves 5 cm has no ratio (the robot
+    that stayed ends 5 cm from it)."""
+    from types import SimpleNamespace
+
+    from hybridmimic_rl.eval.travel import TravelLog, summary
+
+    def env_at(p, r):
+        body = lambda xy: torch.tensor([[[x, y, 0.7]] for x, y in xy], dtype=torch.float32)  # noqa: E731
+        ns = SimpleNamespace
+        return ns(sim=ns(body_pos_w=body(p)), ref=ns(body_pos_w=body(r)))
+
+    log = TravelLog(env_at([(0, 0), (1, 1)], [(0, 0), (1, 1)]))
+    log.record(env_at([(0.3, 0.1), (1, 1)], [(0.5, 0), (1.05, 1)]), torch.tensor([True, True]))
+    log.record(env_at([(9, 9), (9, 9)], [(9, 9), (9, 9)]), torch.tensor([False, False]))  # both ended
+    ratios, err = log.per_episode()
+    assert ratios[0] == pytest.approx(0.6, abs=1e-6) and ratios[1] is None
+    assert err == pytest.approx([np.hypot(0.2, 0.1), 0.05], abs=1e-6)
+    s = summary(ratios, err)
+    assert s["travel_ratio"] == pytest.approx(0.6, abs=1e-6) and s["travel_episodes"] == 1
+    assert s["final_xy_err_m"] == pytest.approx((np.hypot(0.2, 0.1) + 0.05) / 2, abs=1e-6)
 
 
 def test_tiny_thresholds_fail_everything_at_the_first_step(setup):

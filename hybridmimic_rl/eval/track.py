@@ -37,7 +37,10 @@ except its last (a done env is already reset when the step returns), and the mea
 fall (s, over the episodes that fell; null if none fell). ``iterations / env_steps /
 train_wall_s`` come from the checkpoint (``iter``, ``tot_timesteps``, ``tot_time``); ``gpu`` from
 ``--gpu``, else the ``card`` of a chunk.json or run.json beside the checkpoint
-(:mod:`hybridmimic_rl.rl.chunks`), else null.
+(:mod:`hybridmimic_rl.rl.chunks`), else null. Per set and per episode also the anchor's travel
+along the reference's and its final horizontal error (:mod:`.travel`: a policy that stays in
+place but keeps its posture reaches the clip's end); the report's ``travel_ratio_from_start`` and
+``final_xy_err_m_from_start`` are the from-phase-0 set's.
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ from hybridmimic_rl.eval.per_clip import (
     track_report,
 )
 from hybridmimic_rl.eval.preflight import EvalParser, check_count, check_out_file, check_policy_checkpoint
+from hybridmimic_rl.eval.travel import TravelLog, headline
+from hybridmimic_rl.eval.travel import summary as travel_summary
 from hybridmimic_rl.rl.preflight import InputError, check_device
 
 REPORT_FORMAT = "hybridmimic-track-1"
@@ -143,6 +148,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
     obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions, device=dev))  # forces a reset of all
     if not bool(dones.all()) or not torch.allclose(env.phase_s, env.sampler.phases):
         raise RuntimeError("track: the forcing step did not reset every env to its start phase")
+    travel = TravelLog(env)
     alive = torch.ones(N, dtype=torch.bool, device=dev)
     fell = torch.zeros(N, dtype=torch.bool, device=dev)
     length = torch.zeros(N, dtype=torch.long, device=dev)
@@ -160,6 +166,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
         length[ended] = k + 1
         live = alive & ~dones
         sums += step_errors(env).double() * live
+        travel.record(env, live)
         samples += live
         alive &= ~dones
         running = int(alive.sum())
@@ -172,6 +179,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
     n = int(samples.sum())
     err = (sums.sum(1) / n).tolist() if n else [None, None, None]
     fall_s = (length[fell].double() * dt).tolist()
+    ratios, final_err = travel.per_episode()
     return {
         "episodes": N,
         "success_rate": float((~fell).double().mean()),
@@ -182,12 +190,15 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
         "mean_time_to_fall_s": sum(fall_s) / len(fall_s) if fall_s else None,
         "mean_episode_s": float(length.double().mean() * dt),
         "error_samples": n,
+        **travel_summary(ratios, final_err),
         "per_episode": {
             "start_phase_s": phases,
             "length_s": (length.double() * dt).tolist(),
             "fell": fell.tolist(),
             "error_sums": sums.T.tolist(),  # per episode: the three errors summed over its steps
             "error_samples": samples.tolist(),
+            "travel_ratio": ratios,
+            "final_xy_err_m": final_err,
         },
     }
 
@@ -306,6 +317,8 @@ def run_track(plan: TrackPlan, log=print) -> dict:
         "anchor_pos_err_m": spread["anchor_pos_err_m"],
         "anchor_ori_err_rad": spread["anchor_ori_err_rad"],
         "mean_time_to_fall_s": spread["mean_time_to_fall_s"],
+        "travel_ratio_from_start": start["travel_ratio"],
+        "final_xy_err_m_from_start": start["final_xy_err_m"],
         "episodes": episodes,
         "device": plan.device,
         "backend": plan.backend,
@@ -382,11 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     report = run_track(plan)
     write_report(out, report)
     print_track_table(report)
-    print(
-        f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "
-        f"(from phase 0) | body {report['body_pos_err_m']} m | anchor {report['anchor_pos_err_m']} m, "
-        f"{report['anchor_ori_err_rad']} rad | wrote {out}"
-    )
+    print(headline(report) + f" | wrote {out}")
     return 0
 
 
