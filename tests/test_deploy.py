@@ -116,3 +116,46 @@ def test_deploy_rejects_bad_options(bundle, kw, message):
     _, onnx_path, meta_path, clip = bundle
     with pytest.raises(ValueError, match=message):
         run_deploy(onnx_path, meta_path, clip, DeployCfg(steps=1, **kw))
+
+
+REF_VEL = "env.observations.policy.ref_base_lin_vel_b.enabled=true"
+
+
+def test_opt_in_reference_velocity_term_trains_exports_and_deploys(tmp_path):
+    """The actor term beyond Table I (the reference trunk's velocity in the robot's trunk frame),
+    switched on from the command line: the actor frame grows by 3 values (last), the metadata
+    names it, the deploy loop computes it (numpy quaternions) as the env does (torch), the played
+    env rebuilt from the checkpoint has it, and a deploy rollout runs. Off, the frame is Table I's."""
+    from hybridmimic_rl.envs import observations as O
+    from hybridmimic_rl.envs.terms import obs_dim
+    from hybridmimic_rl.rl.policy import policy_env_cfg
+
+    clip_path = make_sway_clip(tmp_path / "sway.npz")
+    r = train_tiny(tmp_path, clip_path, extra=(REF_VEL,))
+    env = r.env
+    pol = env.cfg.observations.policy
+    assert obs_dim(pol) == 4 * 23 + 6 + 3 and pol.ref_base_lin_vel_b.enabled
+    assert obs_dim(type(pol)()) == 4 * 23 + 6  # the default: the paper's Table I
+    ckpt = torch.load(tmp_path / "run" / "model_2.pt", weights_only=False)
+    assert ckpt["actor_state_dict"]["mlp.0.weight"].shape[1] == env.cfg.observations.history * (98 + 3)
+    _, play_cfg = policy_env_cfg(ckpt)
+    play_pol = play_cfg.observations.policy
+    assert play_pol.ref_base_lin_vel_b.enabled and obs_dim(play_pol) == 101
+
+    onnx_path, meta_path = export_checkpoint(tmp_path / "run" / "model_2.pt", tmp_path / "exported")
+    meta = load_metadata(meta_path)
+    assert [n for n, _ in meta["observation"]["frame_terms"]][-1] == "ref_base_lin_vel_b"
+    s = env.sim
+    ref = {
+        "joint_pos": env.ref.joint_pos[0].double().numpy(),
+        "joint_vel": env.ref.joint_vel[0].double().numpy(),
+        "base_lin_vel": env.ref.body_lin_vel_w[0, 0].double().numpy(),
+    }
+    frame = observation_frame(meta, ref, s.qpos[0].double().numpy(), s.qvel[0].double().numpy())
+    env_frame = O.frame(env, pol)[0].double().numpy()
+    np.testing.assert_allclose(frame, env_frame, atol=1e-5)
+    del ref["base_lin_vel"]
+    with pytest.raises(ValueError, match="ref_base_lin_vel_b"):
+        observation_frame(meta, ref, s.qpos[0].double().numpy(), s.qvel[0].double().numpy())
+    res = run_deploy(onnx_path, meta_path, load_clip(clip_path), DeployCfg(steps=10))
+    assert np.all(np.isfinite(res.base.pos)) and res.base.pos.shape == (10, 3)

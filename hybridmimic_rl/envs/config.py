@@ -41,8 +41,8 @@ def _reward(func, weight: float, group: str = "tracking", **params) -> RewardTer
     return field(default_factory=lambda: RewardTerm(func, weight, dict(params), group))
 
 
-def _obs(func, dim: int, noise: float = 0.0) -> ObsTerm:
-    return field(default_factory=lambda: ObsTerm(func, dim, noise))
+def _obs(func, dim: int, noise: float = 0.0, enabled: bool = True) -> ObsTerm:
+    return field(default_factory=lambda: ObsTerm(func, dim, noise, enabled))
 
 
 def _termination(func, **params) -> TerminationTerm:
@@ -99,6 +99,8 @@ class PolicyObsCfg:
     base_ang_vel_b: ObsTerm = _obs(O.base_ang_vel_b, 3, noise=0.2)  # rad/s
     q: ObsTerm = _obs(O.q, C.NUM_JOINTS, noise=0.02)  # rad
     qd: ObsTerm = _obs(O.qd, C.NUM_JOINTS, noise=0.5)  # rad/s
+    # ours, off: the reference's travel velocity (not in Table I; observations.py says why)
+    ref_base_lin_vel_b: ObsTerm = _obs(O.ref_base_lin_vel_b, 3, enabled=False)
 
 
 @dataclass

@@ -6,6 +6,9 @@ Actor group ``"policy"`` (one frame = the baseline observation, ``4 n + 6 = 98``
 
     [q_ref - q0 (n) | qd_ref (n) | v_B (3) | omega_B (3) | q - q0 (n) | qd (n)]
 
+An opt-in actor term beyond Table I, ``ref_base_lin_vel_b`` (3: the reference trunk's velocity in
+the robot's trunk frame), is declared but off (``ObsTerm.enabled``); enabled, it follows ``qd``.
+
 Joint positions are relative to the default pose ``q0`` (an offset, as Isaac Lab's
 ``joint_pos_rel``); ``v_B``/``omega_B`` are the trunk's velocities in the trunk frame. The group is
 the last ``history`` frames stacked oldest first: ``(N, history * 98)``; after a reset the
@@ -62,6 +65,17 @@ def q(env) -> torch.Tensor:
 def qd(env) -> torch.Tensor:
     """Joint velocities."""
     return env.sim.qvel[:, 6:]
+
+
+# ---------------------------------------------------------------- opt-in actor terms (not in Table I)
+
+
+def ref_base_lin_vel_b(env) -> torch.Tensor:
+    """The reference trunk's linear velocity in the robot's trunk frame: how fast, and which way,
+    the reference travels. Not in the paper's Table I (off by default,
+    ``env.observations.policy.ref_base_lin_vel_b.enabled=true``): with only joint references
+    the actor cannot tell a forward jump from one in place (docs/RESULTS.md, "The jump pair")."""
+    return quat_apply_inverse(env.sim.qpos[:, 3:7], env.ref.body_lin_vel_w[:, 0])
 
 
 # ---------------------------------------------------------------- critic terms (Table I, privileged)

@@ -5,9 +5,9 @@ config section, as an entry that names its function.
   the policy dt, Isaac Lab's convention); ``group`` is ``"tracking"`` (BeyondMimic's six tracking
   terms, summed in the training progress line), ``"regularisation"`` or ``"hybrid"`` (the
   HybridMimic physics terms of Sec. III-B, only for the hybrid variants).
-* :class:`ObsTerm` ``(func, dim, noise)``: ``func(env) -> (N, dim)``; the entries of a group in
-  declaration order make its frame layout, its uniform noise half-widths (Table III) and the
-  deploy metadata.
+* :class:`ObsTerm` ``(func, dim, noise, enabled)``: ``func(env) -> (N, dim)``; the enabled
+  entries of a group in declaration order make its frame layout, its uniform noise half-widths
+  (Table III) and the deploy metadata.
 * :class:`TerminationTerm` ``(func, params)``: ``func(env, **params) -> (N,) bool``, an early
   termination (BeyondMimic).
 
@@ -45,6 +45,7 @@ class ObsTerm:
     func: Callable[[Any], Any]
     dim: int
     noise: float = 0.0  # half-width of the uniform noise added to the actor group (0: none)
+    enabled: bool = True  # False: declared but not in the frame (an opt-in term beyond the paper's)
 
 
 @dataclass
@@ -57,9 +58,11 @@ T = TypeVar("T")
 
 
 def terms_of(section: Any, kind: type[T]) -> dict[str, T]:
-    """The ``kind`` entries of a config section, ``{field name: entry}`` in declaration order."""
+    """The ``kind`` entries of a config section, ``{field name: entry}`` in declaration order; an
+    entry with ``enabled`` False (an opt-in :class:`ObsTerm`) is left out."""
     return {f.name: getattr(section, f.name) for f in dataclasses.fields(section)
-            if isinstance(getattr(section, f.name), kind)}  # fmt: skip
+            if isinstance(getattr(section, f.name), kind)
+            and getattr(getattr(section, f.name), "enabled", True)}  # fmt: skip
 
 
 def obs_slices(section: Any) -> dict[str, slice]:

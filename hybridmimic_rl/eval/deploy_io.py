@@ -83,6 +83,8 @@ def observation_frame(meta: dict, ref: dict, qpos: np.ndarray, qvel: np.ndarray)
         "q": qpos[7:] - q0,
         "qd": qvel[6:],
     }
+    if "base_lin_vel" in ref:  # the opt-in term (not in Table I): the reference's travel, trunk frame
+        terms["ref_base_lin_vel_b"] = quat_apply_inverse(qpos[3:7], ref["base_lin_vel"])
     parts = []
     for name, dim in meta["observation"]["frame_terms"]:
         if name not in terms:

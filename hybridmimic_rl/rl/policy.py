@@ -70,6 +70,8 @@ def policy_env_cfg(
     env_cfg.observations.history = int(
         plain.get("observations", {}).get("history", env_cfg.observations.history)
     )
+    # the actor / critic terms as trained (an opt-in term's enabled flag, the noise widths)
+    restore_fields(env_cfg.observations, plain.get("observations", {}), ("policy", "critic"))
     env_cfg.command.motion = motion or plain.get("command", {}).get("motion", env_cfg.command.motion)
     env_cfg.num_envs = num_envs
     env_cfg.device = device
