@@ -130,6 +130,11 @@ def test_score_run_truncates_at_the_first_fall():
     assert r["common_steps"] == 7 and r["truncated"]
     assert r["metrics"]["base_mean_pos_error"] == pytest.approx(0.01)
     assert r["metrics"]["base_mean_ori_error"] == pytest.approx(0.1)
+    assert r["travel"] == {"train": None, "eval": None}  # the reference stays in place
+    glide = BaseTrajectory(pos + np.linspace(0, 1.2, T)[:, None] * [1, 0, 0], quat, ref.lin_vel, ref.ang_vel)
+    half = BaseTrajectory(pos + np.linspace(0, 0.6, T)[:, None] * [1, 0, 0], quat, ref.lin_vel, ref.ang_vel)
+    r = S.score_run(half, train, glide, time, cfg)  # over the 12 frames the reference goes 1.2 m
+    assert r["travel"]["train"] == pytest.approx(0.5) and r["travel"]["eval"] == pytest.approx(0.0)
 
     def rolled(angle: float) -> BaseTrajectory:
         q = np.tile([np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0], (T, 1))

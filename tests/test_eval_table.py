@@ -17,16 +17,20 @@ from hybridmimic_rl.eval import table as T
 KEYS = T.METRICS
 
 
-def cell(task: str, variant: str, means: list[float] | None, successes: int = 3) -> T.Cell:
+def cell(task: str, variant: str, means: list[float] | None, successes: int = 3, travel=None) -> T.Cell:
+    """A hand-made cell of 3 runs; ``travel``: per run ``{"train": x, "eval": y}`` (None: no field)."""
     stats = None if means is None else {k: (m, 0.01) for k, m in zip(KEYS, means, strict=True)}
     runs = [{"run": i, "success": i < successes, "metrics": None if means is None else {}} for i in range(3)]
+    for r, t in zip(runs, travel or [], strict=False):
+        r["travel"] = t
     return T.Cell(task, variant, f"{task}_{variant}.pt", stats, runs)
 
 
 def hand_made() -> list[T.Cell]:
     return T.sorted_cells([
         cell("walk", "hybrid", [0.30, 0.10, 0.20, 0.5, 0.5]),
-        cell("walk", "beyondmimic", [0.40, 0.30, 0.10, 0.5, 0.4], successes=2),
+        cell("walk", "beyondmimic", [0.40, 0.30, 0.10, 0.5, 0.4], successes=2,
+             travel=[{"train": 0.9, "eval": 0.5}, {"train": 0.7, "eval": None}, {"train": 0.8, "eval": 0.7}]),
         cell("walk", "hybrid_fcs", [0.35, 0.20, 0.30, 0.6, 0.4]),
         cell("walk", "hybrid_fcs_rtc", None),  # nothing scored: no mark, "–"
         cell("jump", "hybrid", [0.9, 0.9, 0.9, 0.9, 0.9]),
@@ -57,7 +61,10 @@ def test_marks_best_and_second_best_per_task_and_metric():
     rows = {r[2].strip(): r for r in (line.split("|") for line in md.splitlines()[4:8])}
     assert rows["HybridMimic"][3].strip() == "**0.3000 ± 0.0100**"
     assert rows["HybridMimic+FCS"][3].strip() == "<u>0.3500 ± 0.0100</u>"
-    assert rows["BeyondMimic"][3].strip() == "0.4000 ± 0.0100" and rows["BeyondMimic"][-2].strip() == "2/3"
+    assert rows["BeyondMimic"][3].strip() == "0.4000 ± 0.0100" and rows["BeyondMimic"][-3].strip() == "2/3"
+    # travel: mean over the runs that have one (train 0.9, 0.7, 0.8; eval 0.5, 0.7); none: "–"
+    assert rows["BeyondMimic"][-2].strip() == "0.80 / 0.60" and rows["HybridMimic"][-2].strip() == "–"
+    assert md.splitlines()[2].endswith("| Success | Travel along the reference (q_train / q_eval) |")
     assert rows["HybridMimic+FCS-RTC"][3].strip() == "–"
     assert md.splitlines()[0] == "caption" and "| jump | BeyondMimic | **0.1000 ± 0.0100**" in md
 
@@ -70,6 +77,8 @@ def test_marks_best_and_second_best_per_task_and_metric():
     assert float(by[("walk", "hybrid")][KEYS[0] + "_mean"]) == 0.30
     bm = by[("walk", "beyondmimic")]
     assert bm["successes"] == "2" and bm["success_rate"] == "0.6667"
+    assert float(bm["travel_train_mean"]) == pytest.approx(0.8) and float(bm["travel_eval_mean"]) == 0.6
+    assert by[("walk", "hybrid")]["travel_eval_mean"] == ""
 
 
 def test_paper_rows_follow_their_task_unmarked_and_only_for_the_variants_present():
@@ -80,9 +89,9 @@ def test_paper_rows_follow_their_task_unmarked_and_only_for_the_variants_present
     # Table V's jump rows as printed in the paper (hand-copied here from paper/hybridmimic.tex)
     assert lines[jump + 2:] == [
         "|  | *paper: BeyondMimic* | *0.4670 ± 0.018* | *0.2794 ± 0.010* | *0.2827 ± 0.006* "
-        "| *0.5346 ± 0.001* | *1.4305 ± 0.002* | – |",
+        "| *0.5346 ± 0.001* | *1.4305 ± 0.002* | – | – |",
         "|  | *paper: HybridMimic* | *0.3926 ± 0.017* | *0.2217 ± 0.009* | *0.1521 ± 0.005* "
-        "| *0.2306 ± 0.002* | *0.5548 ± 0.003* | – |",
+        "| *0.2306 ± 0.002* | *0.5548 ± 0.003* | – | – |",
     ]
     assert "paper" not in "\n".join(lines[:jump])  # no paper walk rows (its walk is sim-to-real)
     assert "paper" not in T.table_markdown(cells, "caption", paper=False)

@@ -154,6 +154,18 @@ def test_travel_log_on_hand_made_positions():
     assert s["final_xy_err_m"] == pytest.approx((np.hypot(0.2, 0.1) + 0.05) / 2, abs=1e-6)
 
 
+def test_travel_ratio_of_a_trajectory_by_hand():
+    """The sim-to-sim table's per-rollout ratio: the reference goes 1 m along x and 0.5 m up
+    (height is not travel), the rollout 0.4 m along x and 0.3 m sideways: 0.4; a reference that
+    moves 9 cm has none."""
+    from hybridmimic_rl.eval.travel import travel_ratio_np
+
+    ref = np.array([[0.0, 0.0, 0.7], [0.5, 0.0, 1.0], [1.0, 0.0, 1.2]])
+    pos = np.array([[0.0, 0.0, 0.7], [0.1, 0.2, 0.7], [0.4, 0.3, 0.7]])
+    assert travel_ratio_np(pos, ref) == pytest.approx(0.4)
+    assert travel_ratio_np(pos, ref * np.array([0.09, 1.0, 1.0])) is None
+
+
 def test_tiny_thresholds_fail_everything_at_the_first_step(setup):
     tiny = [f"terminations.{k}.params.threshold=1e-6" for k in ("anchor_height", "ee_height")]
     r = evaluate_on(setup, setup["stand"], tiny)

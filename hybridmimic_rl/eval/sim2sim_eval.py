@@ -10,7 +10,10 @@ Table V over several checkpoints is :mod:`hybridmimic_rl.eval.table`. Both impor
   ONNX + metadata JSON, the same clip object), once per run under the named domain shifts of
   :mod:`hybridmimic_rl.eval.shifts` (default ``base``: friction and masses), each sampled per run.
 * Metrics (a)-(e) (:func:`hybridmimic_rl.eval.metrics.tracking_metrics`) per run, mean ± std over
-  the runs (:func:`~hybridmimic_rl.eval.metrics.summarize`).
+  the runs (:func:`~hybridmimic_rl.eval.metrics.summarize`); beside them, not a Table V metric,
+  each rollout's travel along the reference over the scored frames (``travel``:
+  :func:`hybridmimic_rl.eval.travel.travel_ratio_np`), which the q_train vs q_eval metrics
+  cannot show.
 
 Two phases: :func:`plan_evaluation` checks every input (checkpoint, clip, options, each run's
 sampled shifts against the deploy loop, the export folder) and writes nothing;
@@ -39,6 +42,7 @@ from hybridmimic_rl.eval.metrics import BaseTrajectory, TrackingMetrics, summari
 from hybridmimic_rl.eval.preflight import check_count, check_real
 from hybridmimic_rl.eval.report import describe_run
 from hybridmimic_rl.eval.shifts import MJCF_SHIFTS, ShiftCfg
+from hybridmimic_rl.eval.travel import travel_ratio_np
 from hybridmimic_rl.math.quat_np import quat_to_matrix
 from hybridmimic_rl.rl.preflight import InputError
 
@@ -206,6 +210,9 @@ def score_run(
     }
     if n > 0:
         out["metrics"] = tracking_metrics(head(train, n), head(eval_, n)).as_dict()
+        # not a Table V metric: how far each rollout went along the reference (eval/travel.py)
+        out["travel"] = {w: travel_ratio_np(t.pos[:n], ref.pos[:n]) for w, t in (("train", train),
+                                                                               ("eval", eval_))}
     return out
 
 

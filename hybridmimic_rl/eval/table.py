@@ -38,6 +38,8 @@ VARIANT_ORDER = tuple(VARIANT_LABELS)  # Table V's row order within a task
 METRICS = tuple(k for k, _ in COLUMNS)
 TABLE_FORMAT = "hybridmimic-sim2sim-table-1"
 TABLE_FILES = ("table.md", "table.csv", "runs.csv", "table.json")
+# not a Table V column: each rollout's travel along the reference (eval/travel.py), mean over runs
+TRAVEL_TITLE = "Travel along the reference (q_train / q_eval)"
 
 
 @dataclass
@@ -57,6 +59,17 @@ class Cell:
     @property
     def successes(self) -> int:
         return sum(bool(r.get("success")) for r in self.runs)
+
+    def travel(self, which: str) -> float | None:
+        """Mean travel ratio of the ``which`` ("train" / "eval") rollouts over the runs that have
+        one (:func:`hybridmimic_rl.eval.travel.travel_ratio_np`; None: no run has one, e.g. a
+        reference that stays in place or a report written before the field existed)."""
+        vals = [r["travel"][which] for r in self.runs if (r.get("travel") or {}).get(which) is not None]
+        return sum(vals) / len(vals) if vals else None
+
+    def travel_text(self) -> str:
+        t = [self.travel(w) for w in ("train", "eval")]
+        return "–" if t == [None, None] else " / ".join("–" if x is None else f"{x:.2f}" for x in t)
 
 
 def task_name(motion: str) -> str:
@@ -100,7 +113,9 @@ def caption(cfg) -> str:
         f"Sim-to-sim tracking errors (Table V layout): training env (q_train) vs the MuJoCo C deploy loop "
         f"(q_eval), shifts: {names}; {cfg.runs} runs per cell (seeds {cfg.shifts.seed}.."
         f"{cfg.shifts.seed + cfg.runs - 1}), mean ± std over the scored runs; **bold**: lowest, "
-        "<u>underlined</u>: second lowest of the task; Success: runs whose deploy rollout did not fall."
+        "<u>underlined</u>: second lowest of the task; Success: runs whose deploy rollout did not fall; "
+        "Travel (not a Table V column): each rollout's horizontal displacement along the reference's "
+        "as a fraction of it (1: as far as the reference, 0: in place), mean over the runs."
     )
 
 
@@ -109,8 +124,8 @@ def table_markdown(cells: list[Cell], title: str = "", paper: bool = True) -> st
     sim-to-sim rows of the same variants (:mod:`.paper_table`), labelled ``paper: <model>``, in
     italics, unmarked, success "–" (the paper reports none)."""
     mk = marks(cells)
-    head = "| Task | Model | " + " | ".join(t for _, t in COLUMNS) + " | Success |"
-    lines = ([title, ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 3)]
+    head = "| Task | Model | " + " | ".join(t for _, t in COLUMNS) + f" | Success | {TRAVEL_TITLE} |"
+    lines = ([title, ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 4)]
     prev = None
     for i, c in enumerate(cells):
         row = [c.task if c.task != prev else "", c.label]
@@ -121,14 +136,14 @@ def table_markdown(cells: list[Cell], title: str = "", paper: bool = True) -> st
                 continue
             s = f"{fmt(c.stats[m][0])} ± {fmt(c.stats[m][1])}"
             row.append({"best": f"**{s}**", "second": f"<u>{s}</u>"}.get(mk.get((i, m), ""), s))
-        row.append(f"{c.successes}/{len(c.runs)}")
+        row += [f"{c.successes}/{len(c.runs)}", c.travel_text()]
         lines.append("| " + " | ".join(row) + " |")
         last_of_task = i + 1 == len(cells) or cells[i + 1].task != c.task
         if paper and last_of_task:
             variants = [x.variant for x in cells if x.task == c.task]
             for v, values in paper_rows(c.task, variants):
                 label = VARIANT_LABELS.get(v, v)
-                cols = ["", f"*paper: {label}*", *(f"*{m} ± {sd}*" for m, sd in values), "–"]
+                cols = ["", f"*paper: {label}*", *(f"*{m} ± {sd}*" for m, sd in values), "–", "–"]
                 lines.append("| " + " | ".join(cols) + " |")
     return "\n".join(lines)
 
@@ -148,7 +163,8 @@ def table_csv(cells: list[Cell]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["task", "variant", "model", "checkpoint", "runs", "runs_scored", "successes", "success_rate"]
-               + [f"{m}_{x}" for m in METRICS for x in ("mean", "std", "mark")])  # fmt: skip
+               + [f"{m}_{x}" for m in METRICS for x in ("mean", "std", "mark")]
+               + ["travel_train_mean", "travel_eval_mean"])  # fmt: skip
     for i, c in enumerate(cells):
         scored = sum(r["metrics"] is not None for r in c.runs)
         row = [c.task, c.variant, c.label, c.checkpoint, len(c.runs), scored, c.successes,
@@ -158,6 +174,7 @@ def table_csv(cells: list[Cell]) -> str:
                 row += ["", "", ""]
             else:
                 row += [repr(c.stats[m][0]), repr(c.stats[m][1]), mk.get((i, m), "")]
+        row += ["" if c.travel(x) is None else repr(c.travel(x)) for x in ("train", "eval")]
         w.writerow(row)
     return buf.getvalue()
 
@@ -166,14 +183,16 @@ def runs_csv(cells: list[Cell]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["task", "variant", "checkpoint", "run", "success", "eval_fell_at_s", "train_fell_at_s",
-                "truncated", "common_steps", "steps", "error", *METRICS])  # fmt: skip
+                "truncated", "common_steps", "steps", "error", *METRICS,
+                "travel_train", "travel_eval"])  # fmt: skip
     for c in cells:
         for r in c.runs:
-            met = r["metrics"] or {}
+            met, tr = r["metrics"] or {}, r.get("travel") or {}
             fell = (r.get("eval_fell_at_s"), r.get("train_fell_at_s"))
             w.writerow([c.task, c.variant, c.checkpoint, r["run"], bool(r["success"]), *fell, r["truncated"],
                         r["common_steps"], r["steps"], r.get("error", ""),
-                        *(repr(met[m]) if m in met else "" for m in METRICS)])  # fmt: skip
+                        *(repr(met[m]) if m in met else "" for m in METRICS),
+                        *("" if tr.get(x) is None else repr(tr[x]) for x in ("train", "eval"))])  # fmt: skip
     return buf.getvalue()
 
 

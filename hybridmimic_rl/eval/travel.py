@@ -10,10 +10,14 @@ anchor's horizontal (xy) positions at its first and last live step:
   projected on the reference's, as a fraction of it (1: the reference's travel; 0: stayed in
   place; defined only where the reference travels at least ``MIN_TRAVEL_M`` in the episode);
 * ``final_xy_err_m = |p_end - r_end|``: the anchor's horizontal error at the episode's last live step.
+
+The sim-to-sim table reports the same ratio for each run's two rollouts (:func:`travel_ratio_np`):
+Table V's metrics compare them with each other, this compares each with the reference.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 MIN_TRAVEL_M = 0.1  # an episode whose reference moves less has no travel ratio
@@ -67,3 +71,11 @@ def headline(report: dict) -> str:
         f"{r['anchor_ori_err_rad']} rad | from phase 0: travel {r['travel_ratio_from_start']} of the "
         f"reference's, final xy error {r['final_xy_err_m_from_start']} m"
     )
+
+
+def travel_ratio_np(pos: np.ndarray, ref_pos: np.ndarray) -> float | None:
+    """The travel ratio of one trajectory (numpy, ``(T, >=2)`` positions, xy used) along the
+    reference's over the same frames; None where the reference moves less than ``MIN_TRAVEL_M``."""
+    dp, dr = pos[-1, :2] - pos[0, :2], ref_pos[-1, :2] - ref_pos[0, :2]
+    ref2 = float(dr @ dr)
+    return float(dp @ dr) / ref2 if ref2 >= MIN_TRAVEL_M**2 else None
