@@ -229,6 +229,9 @@ class CommandCfg:
     adaptive_kernel_size: int = 1
     adaptive_lambda: float = 0.8
     adaptive_alpha: float = 0.001
+    # ours, off (BeyondMimic counts failures per bin): weigh each bin by its failures per visit
+    # (envs.sampling says why: raw counts pile the starts up at the clip's end)
+    adaptive_per_visit: bool = False
     fixed_start_phase: float | None = None  # seconds; Play configs use 0.0
 
 

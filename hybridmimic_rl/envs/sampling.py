@@ -19,6 +19,18 @@ probability ``w_c``, uniformly in its phase; a clip whose episodes fail gathers 
 is drawn more often, in proportion to how much it fails (as a bin is within a clip). A one-clip
 set is BeyondMimic's sampler exactly (same draws, same numbers).
 
+**Per-visit weighting (ours, ``adaptive_per_visit``, off by default).** A failure count is not
+a failure rate: an episode runs from its start to the clip's end, so a late bin is visited by
+every episode that started before it, and with a uniform hazard per step the counts grow towards
+the end; the starts follow the counts, the late bins get even more visits, and the sampler
+settles with most starts in the clip's last seconds (a uniform hazard of 0.002 per step on a
+10 s clip of 10 bins: 41 % of the starts in the last bin, 65 % in the last two, 7 % in the first
+five; ``tests/test_env_sampling_visits.py``). The trained jump's and walk's samplers look the same
+(docs/RESULTS.md). With ``adaptive_per_visit`` the env also counts each bin's env-steps (an EMA
+with the same ``alpha``) and a bin's weight is its failures per visit, normalised over the bins
+and mixed with the uniform floor: ``(1 - u) r_b / sum(r) + u w_c / n_c`` (``u`` the uniform
+ratio); a uniform hazard then gives uniform starts.
+
 Fixed shapes and no host reads: the bin is drawn by inverting the CDF (``searchsorted``; no
 ``multinomial`` checks), the failure counts are updated in place with a masked ``index_add_`` (a
 captured CUDA-graph step keeps reading the same buffers); per-clip quantities are gathers from
@@ -60,6 +72,7 @@ class AdaptiveSampler:
         self.clip_bins = tuple(int(n) for n in nb)
         self.num_bins = int(nb.sum())
         self.failed_count = torch.zeros(self.num_bins, device=device)
+        self.visit_count = torch.zeros(self.num_bins, device=device)  # EMA of env-steps per bin
         k = [cfg.adaptive_lambda**i for i in range(cfg.adaptive_kernel_size)]
         self.kernel = [v / sum(k) for v in k]  # python floats: no device reads per step
         clip_of = np.repeat(np.arange(C), nb)  # flat bin -> clip
@@ -109,17 +122,30 @@ class AdaptiveSampler:
         shape, no sync); ``clip (k,)`` their clips (None: a one-clip set). ``failed_count`` is
         updated in place (a captured env step keeps reading the same buffer)."""
         current = torch.zeros(self.num_bins, device=self.device)
-        if failed_time_s.numel():
+        bins = self.bin_of(failed_time_s, clip) if failed_time_s.numel() else None
+        if bins is not None:
             weight = torch.ones_like(failed_time_s) if mask is None else mask.to(failed_time_s.dtype)
-            current.index_add_(0, self.bin_of(failed_time_s, clip), weight)
+            current.index_add_(0, bins, weight)
         a = self.cfg.adaptive_alpha
         self.failed_count.mul_(1.0 - a).add_(current, alpha=a)
+        if self.cfg.adaptive_per_visit and mask is not None:  # all envs' phases: this step's visits
+            visits = torch.zeros(self.num_bins, device=self.device)
+            if bins is not None:
+                visits.index_add_(0, bins, torch.ones_like(failed_time_s))
+            self.visit_count.mul_(1.0 - a).add_(visits, alpha=a)
 
     def probabilities(self) -> torch.Tensor:
         """``(B,)`` probability of each flat bin: (smoothed failure count + uniform_ratio w_c / n_c),
         normalised; the smoothing is a sum of gathered, forward-shifted copies (elementwise ops
         only: no cuDNN in a captured step)."""
-        p = self.failed_count + self._floor
+        if self.cfg.adaptive_per_visit:
+            rate = self.failed_count / self.visit_count.clamp_min(1e-6)
+            u = self.cfg.adaptive_uniform_ratio
+            total = rate.sum()
+            p = (1.0 - u) * rate / total.clamp_min(1e-12) + self._floor
+            p = torch.where(total > 0, p, self._floor)
+        else:
+            p = self.failed_count + self._floor
         if len(self.kernel) > 1:
             p = sum(w * p[tap] for tap, w in zip(self._taps, self.kernel, strict=True))
         return p / p.sum()
@@ -177,6 +203,7 @@ class AdaptiveSampler:
         (checkpoints keep it: without it a resumed run samples uniformly until the counts build
         up again, a visible transient in every chunk); ``clip_bins`` identifies the bin layout."""
         return {"failed_count": self.failed_count.detach().cpu().clone(),
+                "visit_count": self.visit_count.detach().cpu().clone(),
                 "clip_bins": torch.tensor(self.clip_bins, dtype=torch.long)}  # fmt: skip
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -187,3 +214,5 @@ class AdaptiveSampler:
             here = list(self.clip_bins)
             raise ValueError(f"saved start-phase bins {list(bins)} per clip, this env has {here}")
         self.failed_count.copy_(state["failed_count"].to(self.failed_count))
+        if "visit_count" in state:  # checkpoints before session 10 have none: it builds up again
+            self.visit_count.copy_(state["visit_count"].to(self.visit_count))
