@@ -9,7 +9,9 @@ One :class:`WholeBodyIK` holds a mink ``Configuration`` and a fixed set of tasks
 * optionally a second posture task towards the previous frame's solution (a temporal prior that
   keeps redundant dofs such as waist/hip yaw from jumping when a joint limit becomes active);
 * ``ConfigurationLimit`` (hinge ranges are hard QP inequalities) and, optionally, a
-  ``CollisionAvoidanceLimit`` between robot geoms and the floor plane.
+  ``CollisionAvoidanceLimit`` between robot geoms and the floor plane;
+* optionally a :class:`StepLimit`: each hinge may change at most ``max_step`` from the previous
+  frame's solution (a joint-speed limit ``|q_dot| <= max_step * fps`` as a hard QP inequality).
 
 ``solve_frame`` runs a few Gauss-Newton-like QP iterations from the previous frame's solution
 (warm start), so a trajectory is solved frame by frame in order.
@@ -51,6 +53,35 @@ class IKConfig:
     floor_geoms: tuple[str, ...] = ()  # geoms kept above the floor by a collision limit
     floor_margin: float = 0.0
     solver: str = "daqp"
+    max_step: np.ndarray | None = None  # (nv - 6,) largest hinge change per frame (StepLimit); None: off
+
+
+class StepLimit(mink.Limit):
+    """Hard bound on each hinge's change from a reference configuration (the previous frame):
+    ``|q_i + dq_i - q_ref_i| <= max_step_i``, i.e. ``G dq <= h`` with ``G = [P; -P]``. Per frame
+    at ``fps`` this bounds the hinge speeds of the finite-difference velocity to ``max_step * fps``
+    (central differences included: their mean of two steps is no larger). Inactive until
+    :meth:`set_reference` is called (the first frame of a trajectory has no previous frame)."""
+
+    def __init__(self, model: mujoco.MjModel, max_step: np.ndarray):
+        self.max_step = np.asarray(max_step, dtype=np.float64)
+        if self.max_step.shape != (model.nv - 6,) or np.any(self.max_step <= 0.0):
+            raise ValueError(f"StepLimit: max_step must be ({model.nv - 6},) positive, got {self.max_step}")
+        self.P = np.eye(model.nv)[6:]
+        self.q_ref: np.ndarray | None = None
+
+    def set_reference(self, q: np.ndarray | None) -> None:
+        """The configuration the hinge changes are measured from (None: the limit is off)."""
+        self.q_ref = None if q is None else np.asarray(q, dtype=np.float64)[7:].copy()
+
+    def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> mink.Constraint:
+        del dt  # the bound is on the displacement of one frame, not a velocity of the QP step
+        if self.q_ref is None:
+            return mink.Constraint()
+        q = configuration.q[7:]
+        upper = np.maximum(self.q_ref + self.max_step - q, 0.0)
+        lower = np.maximum(q - (self.q_ref - self.max_step), 0.0)
+        return mink.Constraint(G=np.vstack([self.P, -self.P]), h=np.concatenate([upper, lower]))
 
 
 def model_t1() -> mujoco.MjModel:
@@ -94,6 +125,9 @@ class WholeBodyIK:
                     gain=0.85,
                 )
             )
+        self.step_limit = None if cfg.max_step is None else StepLimit(self.model, cfg.max_step)
+        if self.step_limit is not None:
+            self.limits.append(self.step_limit)
 
     @property
     def q(self) -> np.ndarray:
@@ -107,11 +141,16 @@ class WholeBodyIK:
         targets: dict[str, tuple[np.ndarray, np.ndarray | None]],
         com: np.ndarray | None = None,
         iters: int | None = None,
+        from_previous: bool = True,
     ) -> np.ndarray:
         """Move the configuration towards ``targets`` (keys of ``cfg.frames``); returns ``qpos``.
 
-        Frames not in ``targets`` keep their previous target (or are inactive if never set).
+        Frames not in ``targets`` keep their previous target (or are inactive if never set). With a
+        ``cfg.max_step``, ``from_previous`` bounds the hinge changes from the configuration this call
+        starts at (the previous frame); ``False`` lifts the bound (a trajectory's first frame).
         """
+        if self.step_limit is not None:
+            self.step_limit.set_reference(self.configuration.q if from_previous else None)
         for key, (pos, quat) in targets.items():
             if key not in self.frame_tasks:
                 raise KeyError(f"WholeBodyIK: no frame task {key!r}; have {sorted(self.frame_tasks)}")

@@ -32,6 +32,7 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,7 @@ from .retarget_checks import check_skeleton, check_source_rate, check_trim
 from .retarget_contacts import contact_schedule, flight_frames, human_flights
 from .retarget_flight import make_flights_ballistic
 from .retarget_keypoints import BVH_TO_M, HUMAN, frame_window, human_keypoints, raw_keypoints, repair_glitches
-from .retarget_solve import ground_align, solve, spike_frames
+from .retarget_solve import ground_align, solve, speed_step, spike_frames
 from .retarget_targets import build_targets, leg_scale, t1_dims
 from .retarget_timing import check_time_scale, time_factor_for
 
@@ -69,6 +70,7 @@ def retarget_bvh(
     end: float | None = None,
     time_scale: str = "auto",
     balance: bool = False,
+    speed_limit: bool = True,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
@@ -98,14 +100,15 @@ def retarget_bvh(
     T = kp["hips"].shape[0]
     stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor))
     tg = build_targets(kp, fps, dims, stance, scale, flat_single=balance)
-    qpos = solve(tg)
+    solve_ = partial(solve, max_step=speed_step(fps) if speed_limit else None)
+    qpos = solve_(tg)
     shift, com = np.zeros((T, 3)), None
     if balance:
         q0 = qpos
-        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve)
+        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_)
         shift = qpos[:, :3] - q0[:, :3]
         com = blend_flight_com(com, kinematics(qpos).com, flight)
-    qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve, com=com)
+    qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve_, com=com)
     spikes = spike_frames(qpos, fps)
     qpos = ground_align(qpos, stance)
     meta = {"source": motion.path, "generator": "retarget", "scale": scale, "fps": fps,
@@ -115,7 +118,7 @@ def retarget_bvh(
             "flights": flights, "rejected_flights": rejected,
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
             "com_flight_correction_m": float(np.abs(delta).max()), "root_spikes": spikes,
-            "balance": bool(balance),
+            "balance": bool(balance), "speed_limit": bool(speed_limit),
             "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hybridmimic_rl.math.quat_np import matrix_to_quat
-from robots.t1.constants import DEFAULT_QPOS
+from robots.t1.constants import DEFAULT_QPOS, VELOCITY_LIMIT
 
 from .glitch import ROOT_POSITION, ROOT_ROTATION, excess_steps, rotation_steps
 from .ik import FrameSpec, IKConfig, WholeBodyIK
@@ -38,15 +38,22 @@ COM_COST = 300.0  # CoM task (the ballistic flight edit, :mod:`.retarget_flight`
 FIRST_ITERS = 200  # iterations on the first frame (cold start)
 SPIKE_SHARE = 0.5  # a single-frame jump of more than this share of a glitch limit is reported
 SMOOTH_COST = 1.0  # temporal prior: posture task towards the previous frame
+SPEED_SHARE = 0.98  # share of the T1 joint speed limits the IK may use (hard bound per frame)
+
+
+def speed_step(fps: float, share: float = SPEED_SHARE) -> np.ndarray:
+    """``(23,)`` largest hinge change per frame at ``fps``: ``share * VELOCITY_LIMIT / fps``."""
+    return share * VELOCITY_LIMIT / float(fps)
 
 
 def solve(tg: dict[str, np.ndarray], iters: int = 8, com: np.ndarray | None = None,
-          com_weight: np.ndarray | None = None) -> np.ndarray:
+          com_weight: np.ndarray | None = None, max_step: np.ndarray | None = None) -> np.ndarray:
     """Frame-by-frame IK of the targets; returns ``qpos (T, nq)``. ``com (T, 3)``: CoM targets,
-    tracked with ``COM_COST`` times ``com_weight (T,)`` (0-1)."""
+    tracked with ``COM_COST`` times ``com_weight (T,)`` (0-1). ``max_step (23,)``: the largest
+    change of each hinge from one frame to the next (:func:`speed_step`; None: unbounded)."""
     cfg = IKConfig(frames=IK_FRAMES, posture_cost=posture_costs(), smooth_cost=SMOOTH_COST,
                    floor_geoms=("left_foot", "right_foot"), iters=iters,
-                   com_cost=None if com is None else (COM_COST,) * 3)
+                   com_cost=None if com is None else (COM_COST,) * 3, max_step=max_step)
     ik = WholeBodyIK(cfg, q0=ik_start(tg))
     T = tg["pelvis"].shape[0]
     qp, qt = matrix_to_quat(tg["pelvis_R"]), matrix_to_quat(tg["trunk_R"])
@@ -67,7 +74,7 @@ def solve(tg: dict[str, np.ndarray], iters: int = 8, com: np.ndarray | None = No
         c = None if com is None else com[k]
         if com is not None:
             ik.com_task.set_cost(np.full(3, COM_COST * float(com_weight[k])))
-        return ik.solve_frame(targets, com=c, iters=n)
+        return ik.solve_frame(targets, com=c, iters=n, from_previous=k > 0)
 
     out = np.empty((T, ik.model.nq))
     for k in range(T):
