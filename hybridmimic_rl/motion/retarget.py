@@ -71,6 +71,7 @@ def retarget_bvh(
     time_scale: str = "auto",
     balance: bool = False,
     speed_limit: bool = True,
+    balance_method: str = "least_shift",
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
@@ -105,7 +106,7 @@ def retarget_bvh(
     shift, com = np.zeros((T, 3)), None
     if balance:
         q0 = qpos
-        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_)
+        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_, method=balance_method)
         shift = qpos[:, :3] - q0[:, :3]
         com = blend_flight_com(com, kinematics(qpos).com, flight)
     qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve_, com=com)

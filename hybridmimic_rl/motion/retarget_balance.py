@@ -31,6 +31,7 @@ from robots.t1.constants import GRAVITY
 from .quality import kinematics, stance_intervals
 from .retarget_flight import shifted_targets
 from .retarget_targets import TOE_EDGE, pin_weight
+from .retarget_zmp import constrained_com, frame_supports
 from .synth.com import PreviewWeights, second_difference, zmp_preview_batch
 from .synth.common import ZMP_INWARD, standing
 from .synth.swing import left_load
@@ -40,7 +41,7 @@ WEIGHTS = PreviewWeights(rest=1e-2)  # weak rest: a trimmed clip starts and ends
 HEEL_UP = 0.05  # rad: a foot pitched (heel up) this much stands on its toe edge
 TOE_IN = 0.015  # m: the ZMP point of a foot on its toe edge, behind the edge
 ROLL = 0.06  # m: the single-support ZMP point rolls from this far behind to this far ahead (heel to toe)
-ITERS = 2  # IK passes of the balance step (the second corrects the CoM error of the first)
+ITERS = 3  # IK passes of the balance step (the second corrects the CoM error of the first)
 
 
 def single_support_phase(stance: np.ndarray) -> np.ndarray:
@@ -106,26 +107,40 @@ def balanced_com(com: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray,
     return out
 
 
+def least_shift_com(com: np.ndarray, kin, stance: np.ndarray, fps: float) -> np.ndarray:
+    """``(T, 3)``: the CoM ``com`` with its xy moved as little as the support requires
+    (:func:`.retarget_zmp.constrained_com`) at the preview height (:func:`preview_height`)."""
+    out = com.copy()
+    out[:, :2] = constrained_com(com[:, :2], com[:, 2], frame_supports(kin, stance), fps)
+    return out
+
+
 def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, flight: np.ndarray,
-                   fps: float, solve, iters: int = ITERS
+                   fps: float, solve, iters: int = ITERS, method: str = "least_shift"
                    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Steps 1-3 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
     com_weight=)`` is the IK (:func:`.retarget_solve.solve`). Returns the new ``qpos``, the
     shifted targets and the CoM target ``(T, 3)``. Too short a clip (< 8 frames) is returned as is."""
-    com0 = kinematics(qpos).com
+    kin0 = kinematics(qpos)
+    com0 = kin0.com
     if qpos.shape[0] < 8 or not np.asarray(stance).any():
         return qpos, tg, com0
-    target = balanced_com(com0, tg, stance, fps)
     weight = 1.0 - pin_weight(flight)  # the CoM task fades out around the flights
     delta = np.zeros_like(com0)
-    delta[:, :2] = target[:, :2] - com0[:, :2]
     no_flight = np.zeros(qpos.shape[0], dtype=bool)
-    q, shifted = qpos, tg
+    q, shifted, kin = qpos, tg, kin0
+    if method != "least_shift":
+        target = balanced_com(com0, tg, stance, fps)
+        delta[:, :2] = target[:, :2] - com0[:, :2]
     for _ in range(max(1, iters)):
+        if method == "least_shift":  # the least change of the CoM the legs gave that the support needs
+            target = least_shift_com(kin.com, kin, stance, fps)
+            delta[:, :2] += (target[:, :2] - kin.com[:, :2]) * weight[:, None]
         shifted = shifted_targets(tg, delta, no_flight)
         q = solve(shifted, com=target, com_weight=weight)
-        err = target[:, :2] - kinematics(q).com[:, :2]
-        delta[:, :2] += err * weight[:, None]
+        kin = kinematics(q)
+        if method != "least_shift":
+            delta[:, :2] += (target[:, :2] - kin.com[:, :2]) * weight[:, None]
     return q, shifted, target
 
 
