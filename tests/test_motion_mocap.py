@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from test_motion_report import MOCAP_FAILS  # which gate each mocap clip fails (the library report)
 
 import tasks
 from hybridmimic_rl.motion import quality as Q
@@ -49,6 +50,8 @@ def test_library_names():
 
 @pytest.mark.parametrize("name", MOCAP)
 def test_mocap_clip_provenance_and_every_gate(name):
+    """Provenance, and every gate of the library report (``clip_gates(dynamic=True)``): all pass but
+    the ones ``MOCAP_FAILS`` names for the clip (measured and explained in docs/MOTIONS.md)."""
     clip = load_motion(name, fps_out=None)
     src = source(name)
     prov = clip.meta["mocap"]
@@ -59,9 +62,10 @@ def test_mocap_clip_provenance_and_every_gate(name):
     first, last = clip.meta["bvh_frames"]
     assert clip.meta["frames_used"] == f"BVH frames {first}-{last} of {src.trial_frames}"
     assert 1 <= first < last <= src.trial_frames == clip.meta["bvh_frames_total"]
-    res = Q.clip_gates(clip)
-    assert all(g.passed for g in res), "\n".join(str(g) for g in res if not g.passed)
-    assert {g.name for g in res} >= {"glitch", "foot_skate", "foot_hover", "contact_schedule"}
+    res = Q.clip_gates(clip, dynamic=True)
+    assert {g.name for g in res if not g.passed} == MOCAP_FAILS[name], "\n".join(str(g) for g in res)
+    assert {g.name for g in res} >= {"glitch", "foot_skate", "foot_hover", "contact_schedule", "zmp",
+                                     "joint_speed"}
     assert clip.contact.max(axis=0).min() == 1.0  # both feet are on the ground at some point
     assert (MOCAP_DIR / f"{name}.npz").stat().st_size < 10_000 + 120 * clip.num_frames  # meta + ~100 B/frame
 

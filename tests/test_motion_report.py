@@ -68,12 +68,12 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
 # that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": {"zmp"},
-    "jump_cmu": {"zmp", "joint_speed"},
-    "kick_cmu": {"zmp", "joint_speed"},
+    "jump_cmu": {"zmp"},
+    "kick_cmu": {"zmp"},
     "run_circle_cmu": {"zmp", "joint_speed"},
     "sidestep_cmu": set(),
-    "walk_cmu": {"zmp", "joint_speed"},
-    "walk_to_squat_cmu": {"zmp", "joint_speed"},
+    "walk_cmu": {"zmp"},
+    "walk_to_squat_cmu": {"zmp"},
 }
 
 

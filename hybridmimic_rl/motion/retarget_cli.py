@@ -11,8 +11,10 @@ gate anyway, to inspect it; the exit code stays 1).
 
 One file: bad input gives one line on stderr, exit 2, nothing written. The tracking glitches that
 were repaired and the flight candidates that were rejected are listed, then the quality gates
-(:func:`.quality.clip_gates`). **A failed gate means no clip**: nothing is written, one line on
-stderr says which gates failed and by how much, exit 1 (with ``--keep-failed``: written, exit 1).
+(:func:`.quality.clip_gates` with ``dynamic=True``: the gates the library report judges a mocap
+clip by, the kinematic ones plus ``zmp`` and ``joint_speed``). **A failed gate means no clip**:
+nothing is written, one line on stderr says which gates failed and by how much, exit 1 (with
+``--keep-failed``: written, exit 1).
 
 A folder: a progress bar on stderr, then a summary table (one row per clip: frames, scale, time
 factor, retarget time and speed in frames/s, each gate, and a status naming every failed gate
@@ -39,7 +41,7 @@ from .retarget_timing import TIME_SCALES
 PROG = "python -m hybridmimic_rl.motion.retarget_cli"
 INPUT_ERRORS = (BVHError, RetargetInputError, MotionFormatError, UnicodeDecodeError, OSError)
 GATE_COLUMNS = ("joint_limits", "floor_penetration", "stance_slip", "glitch", "foot_skate", "foot_hover",
-                "contact_schedule", "flight_gravity", "flight_spread")
+                "contact_schedule", "flight_gravity", "flight_spread", "zmp", "joint_speed")
 
 
 @dataclass
@@ -101,7 +103,7 @@ def retarget_one(src: Path, dst: Path, fps: float, start: float | None, end: flo
         return rep
     rep.seconds = time.perf_counter() - t0
     rep.frames, rep.scale, rep.time_factor = clip.num_frames, clip.meta["scale"], clip.meta["time_factor"]
-    rep.gates = clip_gates(clip)
+    rep.gates = clip_gates(clip, dynamic=True)  # every gate of the library report
     rep.notes = [f"tracking glitch repaired: {g['text']}" for g in clip.meta["glitches"]]
     rep.notes += [f"not a flight: {f['s'][0]:.2f}-{f['s'][1]:.2f} s of the action, {f['why']}"
                   for f in clip.meta["rejected_flights"]]
