@@ -74,7 +74,7 @@ def test_balance_moves_the_com_over_the_stance_foot(one_leg):
     # before: the CoM stays near the midline, ~10 cm from the left sole's axis; the gate fails
     assert np.abs(kin0.com[mid, 1] - left_y).min() > 0.08
     assert not before.passed and before.value < -0.02
-    q, shifted, target = balance_stance(q0, tg, stance, flight, FPS, solve)
+    q, shifted, target = balance_stance(q0, tg, stance, flight, FPS, solve, method="reference")
     after, kin = zmp_gate(q, stance)
     assert after.passed, after
     # the CoM is over the stance foot (the reference point is ZMP_INWARD = 2 cm inside its axis)
@@ -87,6 +87,26 @@ def test_balance_moves_the_com_over_the_stance_foot(one_leg):
     shift = q[:, 1] - q0[:, 1]
     assert 0.07 < shift[mid].mean() < 0.13
     np.testing.assert_array_equal(shifted["l_sole"], tg["l_sole"])  # a pinned sole's target stays
+    for g in (Q.gate_skate(kin, stance, FPS), Q.gate_hover(kin, stance)):
+        assert g.passed, g
+
+
+def test_least_shift_balance_moves_the_com_less_and_passes_the_gate(one_leg):
+    """The default method (retarget_zmp.constrained_com): the same one-leg stance passes the ZMP
+    gate with its 5 mm margin, the pinned soles stay, and the pelvis moves less than the reference
+    method moves it (which pulls the ZMP to a point 2 cm inside the foot's axis)."""
+    tg, stance, (a, b), q0 = one_leg
+    flight = np.zeros(stance.shape[0], dtype=bool)
+    q_ref, _, _ = balance_stance(q0, tg, stance, flight, FPS, solve, method="reference")
+    q, shifted, target = balance_stance(q0, tg, stance, flight, FPS, solve)
+    after, kin = zmp_gate(q, stance)
+    _, kin0 = zmp_gate(q0, stance)
+    assert after.passed and after.value >= 0.005, after
+    np.testing.assert_allclose(kin.sole[:, 0], kin0.sole[:, 0], atol=1e-3)
+    np.testing.assert_array_equal(shifted["l_sole"], tg["l_sole"])
+    mid = slice(a + 10, b - 10)
+    shift, shift_ref = np.abs(q[mid, 1] - q0[mid, 1]), np.abs(q_ref[mid, 1] - q0[mid, 1])
+    assert 0.02 < shift.mean() < shift_ref.mean()
     for g in (Q.gate_skate(kin, stance, FPS), Q.gate_hover(kin, stance)):
         assert g.passed, g
 
