@@ -4,6 +4,7 @@ and batch command lines, and "a failed gate means no clip"."""
 
 from __future__ import annotations
 
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -170,16 +171,40 @@ def test_froude_keeps_a_ballistic_hop_at_minus_g():
 
 
 def test_cli_writes_a_loadable_clip(tmp_path, capsys):
+    """76_11 with the stance balance step passes every gate of the library report (zmp and
+    joint_speed included): written, exit 0, and it loads with the frame count of the trim."""
     from hybridmimic_rl.motion.clip import load_clip
 
     out = tmp_path / "back.npz"
-    assert main([str(BACK), str(out), "--fps", "30"]) == 0
+    assert main([str(BACK), str(out), "--fps", "30", "--balance"]) == 0
     clip = load_clip(out)
     # 146 frame intervals of the Frame Time .0166666 s = 2.43333 s: 72 intervals at 30 fps, 73 frames
     assert int(np.floor(146 * 0.0166666 * 30.0 + 1e-9)) + 1 == 73
-    assert clip.fps == 30.0 and clip.joint_pos.shape[0] == 73
+    assert clip.fps == 30.0 and clip.joint_pos.shape[0] == 73 and clip.meta["balance"]
     printed = capsys.readouterr().out
-    assert "quality gates:" in printed and "foot_skate" in printed and "FAIL" not in printed
+    assert "quality gates:" in printed and "FAIL" not in printed
+    for gate in ("foot_skate", "zmp", "joint_speed"):  # the gate table: "  name   PASS   value ..."
+        assert re.search(rf"^ +{gate} +PASS ", printed, re.M), gate
+    assert all(g.passed for g in Q.clip_gates(clip, dynamic=True))  # the file, judged again
+
+
+def test_cli_a_clip_failing_only_zmp_is_not_written(tmp_path, capsys):
+    """Without the balance step 76_11's kinematic retarget passes every kinematic gate but its CoM
+    stays between the feet in single support: the ZMP gate (a gate of the library report) fails, so
+    no clip is written, exit 1, stderr names zmp with its value and limit. --keep-failed writes it."""
+    out = tmp_path / "back.npz"
+    assert main([str(BACK), str(out), "--fps", "30"]) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    cap = capsys.readouterr()
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1, err  # zmp alone, below its limit, with its detail; nothing else failed
+    assert re.fullmatch(r".*: gates failed: zmp -0\.\d+ < 0\.005 \(m min distance inside support .*\) "
+                        r"\(not written; --keep-failed writes it\)", err[0]), err
+    assert " > " not in err[0], err  # no other gate (they fail above their limits)
+    for gate, flag in (("foot_skate", "PASS"), ("glitch", "PASS"), ("zmp", "FAIL"), ("joint_speed", "PASS")):
+        assert re.search(rf"^ +{gate} +{flag} ", cap.out, re.M), (gate, cap.out)
+    assert main([str(BACK), str(out), "--fps", "30", "--keep-failed"]) == 1 and out.is_file()
+    assert "(gates failed, --keep-failed)" in capsys.readouterr().out
 
 
 def test_cli_failed_gate_means_no_clip(tmp_path, capsys):
@@ -204,18 +229,30 @@ def test_batch_folder_with_a_bad_file_and_a_failing_clip(tmp_path, capsys):
     shutil.copy(KICK, src / "kick.bvh")
     (src / "broken.bvh").write_text(BACK.read_text().replace("RightFoot", "RFoot"))
     (src / "readme.txt").write_text("not a clip")
-    assert main([str(src), str(dst), "--compact"]) == 1
+    # --balance: 76_11 passes every gate of the library report with it (zmp too); 10_06 fails anyway
+    assert main([str(src), str(dst), "--compact", "--balance"]) == 1
     cap = capsys.readouterr()
     assert sorted(p.name for p in dst.iterdir()) == ["back.npz"]  # no broken/kick clip, no temp file
     rows = {line.split(" | ")[0].strip("| "): line for line in cap.out.splitlines() if line.startswith("| ")}
     assert set(rows) == {"clip", "back", "broken", "kick"}
     assert "FAILED (not written):" in rows["broken"]
     assert "skeleton lacks joint(s) 'RightFoot'" in rows["broken"]
-    assert "FAILED (not written): gates failed: glitch" in rows["kick"] and "foot_skate 0.1" in rows["kick"]
-    assert "| FAIL " in rows["kick"] and rows["back"].endswith("| written |") and "FAIL" not in rows["back"]
+    assert "FAILED (not written): gates failed:" in rows["kick"] and "glitch " in rows["kick"]
+    skate = re.search(r"foot_skate (\d+\.\d+) > 0\.03 \(m/s", rows["kick"])
+    assert skate and float(skate.group(1)) > 0.1, rows["kick"]  # the crossed-leg steps skate
+    def cells(name: str) -> dict[str, str]:
+        return dict(zip(*([c.strip() for c in rows[r].strip().strip("|").split("|")] for r in ("clip", name)),
+                        strict=True))
+
+    for gate in ("glitch", "foot_skate", "zmp", "joint_speed"):
+        assert cells("back")[gate].startswith("PASS "), (gate, rows["back"])
+    for gate in ("glitch", "foot_skate"):
+        assert cells("kick")[gate].startswith("FAIL "), (gate, rows["kick"])
+    assert rows["back"].endswith("| written |") and "FAIL" not in rows["back"]
     assert "1 of 3 clips written" in cap.out and "failed: broken, kick" in cap.out
     assert "[" + "#" * 30 + "] 3/3" in cap.err  # the progress bar reached the end
     back = load_compact(dst / "back.npz")
     assert back.num_frames == 122 and back.meta["source"].endswith("back.bvh")
+    # without the balance step 76_11 fails zmp: --keep-failed writes both clips, exit 1
     assert main([str(src), str(dst), "--compact", "--keep-failed"]) == 1
     assert sorted(p.name for p in dst.iterdir()) == ["back.npz", "kick.npz"]
