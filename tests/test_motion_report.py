@@ -63,8 +63,10 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
 
 # The retargeted CMU clips fail the ZMP gate (six of seven: the T1's hips are wider than the scaled
 # human's, so without the stance balance step in single support the CoM stays between the feet;
-# docs/MOTIONS.md, "Gates of the mocap clips"; sidestep_cmu, retargeted with the balance step,
-# passes every gate, kick_cmu with it still fails zmp) and five fail joint speed. Pinned here so
+# docs/MOTIONS.md, "Gates of the mocap clips"; sidestep_cmu, retargeted with the least-shift balance
+# step, passes every gate, backstep_cmu and walk_to_squat_cmu with it still miss the 5 mm margin on a
+# few frames) and one, run_circle_cmu (retargeted without the joint-speed bound), fails joint speed.
+# They are kept in the library on purpose (`scripts/make_mocap.py --keep-failed`). Pinned here so
 # that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": {"zmp"},

@@ -41,7 +41,7 @@ WEIGHTS = PreviewWeights(rest=1e-2)  # weak rest: a trimmed clip starts and ends
 HEEL_UP = 0.05  # rad: a foot pitched (heel up) this much stands on its toe edge
 TOE_IN = 0.015  # m: the ZMP point of a foot on its toe edge, behind the edge
 ROLL = 0.06  # m: the single-support ZMP point rolls from this far behind to this far ahead (heel to toe)
-ITERS = 5  # IK passes of the balance step (the second corrects the CoM error of the first)
+ITERS = 5  # IK passes of the balance step (each re-solves the CoM target from the CoM the last pass gave)
 
 
 def single_support_phase(stance: np.ndarray) -> np.ndarray:

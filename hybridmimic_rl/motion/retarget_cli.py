@@ -78,7 +78,7 @@ def build_parser() -> OneLineParser:
                    help="auto: Froude t'=t*sqrt(s) if the clip has a flight phase; froude; none")
     p.add_argument("--compact", action="store_true", help="write compact files (root pose + joints)")
     p.add_argument("--balance", action="store_true",
-                   help="the stance balance step (ZMP preview CoM over the pinned feet; off by default)")
+                   help="stance balance (least CoM shift keeping the ZMP inside the feet; off by default)")
     p.add_argument("--keep-failed", action="store_true",
                    help="write a clip that fails a quality gate anyway (to inspect it); exit code stays 1")
     return p
