@@ -5,6 +5,7 @@ shipped clips' BVH files are not), and that each builds a MimicEnv that steps on
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import numpy as np
@@ -129,14 +130,18 @@ FAILING = MocapSource("kick_tail_cmu", "kick", "10_06", "soccer - kick ball", "1
                       "010/10_06.bvh", DATA_COMMIT, 77, excerpt="frame lines 0 and 401, 403, ..., 553 of 572")
 
 
-def test_make_mocap_writes_a_passing_clip_with_provenance(tmp_path, capsys):
+def test_make_mocap_writes_a_passing_clip_with_provenance(tmp_path, capsys, monkeypatch):
+    """The 76_11 excerpt with the stance balance step (as make_mocap retargets the clips it lists
+    in ``BALANCE``) passes every gate of the library report, zmp and joint_speed included: written."""
     mod = make_mocap_module()
+    monkeypatch.setattr(mod, "BALANCE", mod.BALANCE | {EXCERPT.name})
     passed, row = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)
     assert passed and row.startswith("| backstep_excerpt_cmu |")
     clip = load_compact(tmp_path / "backstep_excerpt_cmu.npz")
     assert clip.meta["frames_used"] == "BVH frames 1-147 of 147" and clip.meta["licence"] == LICENCE
     assert clip.meta["source"].endswith("(excerpt: data/mocap/cmu/76_11_excerpt.bvh)")
-    assert all(g.passed for g in Q.clip_gates(clip))
+    assert clip.meta["balance"] and clip.meta["speed_limit"]
+    assert all(g.passed for g in Q.clip_gates(clip, dynamic=True))  # the file, judged again
     again, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path / "again")  # deterministic
     np.testing.assert_array_equal(load_compact(tmp_path / "again" / "backstep_excerpt_cmu.npz").joint_pos,
                                   clip.joint_pos)
@@ -152,6 +157,22 @@ def test_make_mocap_ships_no_clip_that_fails_a_gate(tmp_path, capsys):
     assert "NOT WRITTEN" in out and "glitch             FAIL" in out
     passed, _ = mod.make_one(FAILING, Path("/nonexistent"), tmp_path, keep_failed=True)
     assert not passed and stale.is_file()
+
+
+def test_make_mocap_does_not_write_a_clip_failing_only_zmp(tmp_path, capsys):
+    """The 76_11 excerpt without the balance step passes every kinematic gate, but its CoM stays
+    between the feet in single support: it fails the library report's zmp gate (nothing else), so
+    make_mocap does not write it; --keep-failed does (the library's six zmp-failing clips)."""
+    mod = make_mocap_module()
+    assert EXCERPT.name not in mod.BALANCE
+    passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)
+    assert not passed and list(tmp_path.iterdir()) == []
+    out = capsys.readouterr().out
+    assert "NOT WRITTEN" in out and re.search(r"^ +zmp +FAIL +-0\.", out, re.M), out
+    assert not re.search(r"^ +(?!zmp )\w+ +FAIL ", out, re.M), out  # no other gate fails
+    passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path, keep_failed=True)
+    clip = load_compact(tmp_path / "backstep_excerpt_cmu.npz")
+    assert not passed and [g.name for g in Q.clip_gates(clip, dynamic=True) if not g.passed] == ["zmp"]
 
 
 @pytest.mark.parametrize("name", MOCAP)
