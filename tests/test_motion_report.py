@@ -16,7 +16,7 @@ import pytest
 
 from hybridmimic_rl.motion import quality as Q
 from hybridmimic_rl.motion.clip import clip_from_trajectory
-from hybridmimic_rl.motion.compact import save_compact
+from hybridmimic_rl.motion.compact import load_compact, save_compact
 from hybridmimic_rl.motion.library import MOCAP_DIR, MOTION_DIR
 from hybridmimic_rl.motion.quality.__main__ import main
 from hybridmimic_rl.motion.quality.report import clip_row
@@ -45,8 +45,11 @@ def test_report_of_a_folder_names_the_failing_clip(tmp_path, capsys):
     assert r["arm_wave"][1] == "built-in" and r["arm_wave"][2] == "6.02" and r["arm_wave"][5] == "-"
     assert r["arm_wave"][-1].startswith("all ") and r["arm_wave"][-1].endswith(" pass |")
     assert r["jump_cmu"][1] == "mocap" and r["jump_cmu"][5].startswith("-9.81 (")  # ballistic flight
-    # the shipped jump_cmu fails the ZMP and joint-speed gates (docs/MOTIONS.md, "Gates of the mocap clips")
-    assert r["jump_cmu"][-1].startswith("FAIL zmp -0.0582 < 0.005; joint_speed 1.17 > 1")
+    # the shipped jump_cmu (retargeted with the joint-speed bound) fails the ZMP gate only, by -52 mm at
+    # its push-off (docs/MOTIONS.md, "Gates of the mocap clips"); its joint speed peaks at the bound
+    assert r["jump_cmu"][-1] == "FAIL zmp -0.0518 < 0.005 |" and MOCAP_FAILS["jump_cmu"] == {"zmp"}
+    speed = Q.gate_joint_speed(Q.clip_qpos(load_compact(tmp_path / "mocap" / "jump_cmu.npz")), 50.0)
+    assert speed.passed and speed.value == pytest.approx(0.98, abs=1e-3)  # 0.98 x limit: SPEED_SHARE
     assert "FAIL glitch" in r["kick_tail"][-1] and "foot_skate" in r["kick_tail"][-1]
     assert "1 of 3 clips pass every gate; failing: jump_cmu, kick_tail" in out
     assert out_md.read_text().splitlines()[0].startswith("| clip | kind | s | skate")
