@@ -135,9 +135,7 @@ class MimicEnv(VecEnv, ControllerViews):
         # the step core as it is captured: no host reads (no shortcuts, health check outside)
         self._graph_mode, self._graph = cfg.uses_cuda_graph, None
         self.ref: RefState = self.motion.sample(self.phase_s, self.clip_idx)
-        self._reset_masked(torch.ones(N, dtype=torch.bool, device=dev), pushes=False)
-        policy, critic = self._compute_obs()
-        self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[N])
+        self._start_all_episodes()
         if cfg.uses_cuda_graph:
             self._graph = StepGraph(self)
 
@@ -388,12 +386,16 @@ class MimicEnv(VecEnv, ControllerViews):
         return {"sampler": self.sampler.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
-        """Restore the sampler's failure statistics and start every env's episode again from them:
-        the first episodes were drawn at construction from the empty (uniform) sampler."""
+        """Restore the sampler's statistics; redraw the episodes construction drew from it empty."""
         self.sampler.load_state_dict(state["sampler"])
-        self._reset_masked(torch.ones(self.num_envs, dtype=torch.bool, device=self.device), pushes=False)
+        self._start_all_episodes()
+
+    def _start_all_episodes(self) -> None:
+        """Reset every env to a start drawn from the sampler and make its first observation."""
+        N = self.num_envs
+        self._reset_masked(torch.ones(N, dtype=torch.bool, device=self.device), pushes=False)
         policy, critic = self._compute_obs()
-        self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[self.num_envs])
+        self._obs = TensorDict({"policy": policy.clone(), "critic": critic}, batch_size=[N])
 
     def close(self) -> None:
         self.sim.set_substep_hook(None)

@@ -42,12 +42,11 @@ class TravelLog:
         self.p, self.r = torch.where(m, p, self.p), torch.where(m, r, self.r)
 
     def per_episode(self) -> tuple[list[float | None], list[float]]:
-        """``(travel_ratio, final_xy_err_m)`` per episode (ratio None: reference travel too short)."""
-        dp, dr = self.p - self.p0, self.r - self.r0
-        ref2 = (dr * dr).sum(-1)
-        ratio = (dp * dr).sum(-1) / ref2.clamp_min(1e-12)
-        ok = ref2 >= MIN_TRAVEL_M**2
-        ratios = [float(x) if k else None for x, k in zip(ratio.tolist(), ok.tolist(), strict=True)]
+        """``(travel_ratio, final_xy_err_m)`` per episode (:func:`travel_ratio_np` of its first and
+        last live xy; ratio None: reference travel too short)."""
+        ends = [t.cpu().numpy() for t in (self.p0, self.p, self.r0, self.r)]
+        ratios = [travel_ratio_np(np.stack([p0, p]), np.stack([r0, r]))
+                  for p0, p, r0, r in zip(*ends, strict=True)]
         return ratios, torch.linalg.norm(self.p - self.r, dim=-1).tolist()
 
 
