@@ -46,6 +46,13 @@ done
 last_size=$(stat -c %s ".gpu$k/$(basename "${parts[-1]}")")
 if [ $((last_size + wheels)) -gt "$budget" ]; then k=$((k + 1)); mkdir -p ".gpu$k"; fi
 mv "$tmp"/wheels/* ".gpu$k/"
+# install.sh copies its own folder's Warp parts to /tmp/gpu; a last folder of wheels alone has none
+# (the unmatched glob would stop install.sh), so there it copies nothing.
+if ! ls ".gpu$k"/warp.part.* >/dev/null 2>&1; then
+  grep -q '^cp "$here"/warp.part.a\[b-z\] /tmp/gpu/$' ".gpu$k/install.sh" || {
+    echo "device_prepare: install.sh no longer has the line this script adapts" >&2; exit 2; }
+  sed -i 's|^cp "$here"/warp.part.a\[b-z\] /tmp/gpu/$|: # the Warp parts came in the earlier calls|' ".gpu$k/install.sh"
+fi
 for d in .gpu[0-9]*; do grep -qxF "/$d/" .git/info/exclude 2>/dev/null || echo "/$d/" >> .git/info/exclude; done
 echo "tree $((tree / 1048576)) MiB; per-call budget $((budget / 1048576)) MiB; $k staging calls:"
 for i in $(seq 1 $k); do

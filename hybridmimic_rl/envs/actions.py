@@ -15,7 +15,9 @@ hybrid_fcs_rtc     ``q_cmd | xdot_cmd`` (no reference-torque cost, so     23+6
 
 Scales (``ActionsCfg``; ours, the paper gives none):
 
-* ``q_cmd = q0 + s_q a`` with BeyondMimic's ``s_q = 0.25 tau_limit / K_P,BM`` for every variant,
+* ``q_cmd = q0 + s_q a`` with BeyondMimic's ``s_q = 0.25 tau_limit / K_P,BM`` for every variant
+  (opt-in ``ActionsCfg.joint_pos_base="reference"``: ``q_cmd = q_ref + s_q a``, the step's
+  reference joint positions as the base),
 * ``u_ref = s_u tau_limit a`` (``s_u = 0.2``: a unit action asks for 20 % of the torque limit),
 * ``w = s_w a + w0`` (``s_w = 1, w0 = 0``: ``sigmoid(w) = 0.5`` at a zero action),
 * ``xdot_cmd`` = ``[0.5 a_lin m/s; 0.5 a_ang rad/s]`` in the base *heading* frame (yaw only), rotated
@@ -70,6 +72,7 @@ class ActionScales:
     w_scale: float
     w_offset: float
     xdot_scale: torch.Tensor  # (6,)
+    q_from_reference: bool = False  # q_cmd = q_ref + s_q a (ActionsCfg.joint_pos_base "reference")
 
     @classmethod
     def from_cfg(cls, cfg: MimicEnvCfg, device: torch.device) -> ActionScales:
@@ -82,6 +85,7 @@ class ActionScales:
             w_scale=a.w_scale,
             w_offset=a.w_offset,
             xdot_scale=torch.tensor([a.xdot_lin_scale] * 3 + [a.xdot_ang_scale] * 3, **f),
+            q_from_reference=a.joint_pos_base == "reference",
         )
 
 
@@ -111,11 +115,20 @@ def process_actions(
     base_quat: torch.Tensor,
     ref_contact: torch.Tensor | None,
     fcs_values: tuple[float, float],
+    q_ref: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
-    """Raw action -> ``q_cmd``, and for hybrid variants ``u_ref``, ``w``, ``xdot_cmd`` (world)."""
+    """Raw action -> ``q_cmd``, and for hybrid variants ``u_ref``, ``w``, ``xdot_cmd`` (world).
+    ``q_ref (N, n)``: the reference joint positions of the step's observation, the base of ``q_cmd``
+    when ``s.q_from_reference``."""
     variant = get_variant(variant)
     sl = action_slices(variant)
-    out = {"q_cmd": s.q_offset + s.q_scale * a[:, sl["q_cmd"]]}
+    if s.q_from_reference:
+        if q_ref is None:
+            raise ValueError("joint_pos_base 'reference' needs the reference joint positions q_ref")
+        base = q_ref
+    else:
+        base = s.q_offset
+    out = {"q_cmd": base + s.q_scale * a[:, sl["q_cmd"]]}
     if not variant.hybrid:
         return out
     if "u_ref" in sl:

@@ -17,6 +17,9 @@ from . import terminations as T
 from .terms import ObsTerm, RewardTerm, TerminationTerm, terms_of
 from .variants import VARIANTS, Variant, get_variant
 
+# ActionsCfg.joint_pos_base: what a zero q_cmd action commands
+JOINT_POS_BASES = ("default", "reference")
+
 # Tracked bodies of the BeyondMimic tracking rewards: trunk, waist, hips, shanks, feet,
 # shoulders, elbows, hands (T1 names of BeyondMimic's G1 body list).
 TRACKED_BODIES: tuple[str, ...] = (
@@ -130,9 +133,16 @@ class ActionsCfg:
     ``q_cmd = q_default + s_q a``; ``u_ref = s_u tau_limit a``; ``w = s_w a + w0``;
     ``xdot_cmd = [s_x_lin a_lin; s_x_ang a_ang]`` in the heading (yaw) frame of the base,
     rotated to the world before eq. 10. ``s_q`` defaults to BeyondMimic's per-joint scale.
+
+    ``joint_pos_base`` (opt-in, not BeyondMimic's): ``"default"`` gives the line above;
+    ``"reference"`` gives ``q_cmd = q_ref + s_q a``, the reference joint positions of the step's
+    observation plus the scaled action, so that a zero action is the reference-PD tracker. For the
+    T1, ``s_q`` is 0.014-0.06 rad per unit, and the deep poses of the Table V clips need ``|a|`` up to
+    36 from the default pose (docs/RESULTS.md, "Walk-to-kneel").
     """
 
     joint_pos_scale: tuple[float, ...] = tuple(float(s) for s in C.ACTION_SCALE_BEYONDMIMIC)
+    joint_pos_base: str = "default"  # "default" (BeyondMimic) or "reference" (q_ref + s_q a)
     u_ref_scale: float = 0.2
     w_scale: float = 1.0
     w_offset: float = 0.0
@@ -298,6 +308,11 @@ class MimicEnvCfg:
             raise ValueError(f"ObservationsCfg.history must be >= 1, got {self.observations.history}")
         if len(self.actions.joint_pos_scale) != C.NUM_JOINTS:
             raise ValueError(f"ActionsCfg.joint_pos_scale needs {C.NUM_JOINTS} values")
+        if self.actions.joint_pos_base not in JOINT_POS_BASES:
+            raise ValueError(
+                f"ActionsCfg.joint_pos_base must be one of {list(JOINT_POS_BASES)}, "
+                f"got {self.actions.joint_pos_base!r}"
+            )
         for name in self.rewards.tracked_bodies + self.terminations.ee_bodies + self.events.com_bodies:
             if name not in C.BODY_NAMES:
                 raise ValueError(f"MimicEnvCfg: unknown body {name!r}; bodies: {C.BODY_NAMES}")

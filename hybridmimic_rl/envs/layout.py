@@ -15,7 +15,8 @@ def env_layout(env) -> dict:
     actions = {
         name: {"start": sl[name].start, "stop": sl[name].stop} for name, _ in action_terms(env.variant)
     }
-    actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist())
+    base = env.cfg.actions.joint_pos_base  # "reference": the offset is q_ref, not the default pose
+    actions["q_cmd"].update(scale=s.q_scale.tolist(), offset=s.q_offset.tolist(), base=base)
     if env.cfg.is_hybrid:
         if "u_ref" in actions:
             actions["u_ref"].update(scale=s.u_scale.tolist(), offset=0.0)

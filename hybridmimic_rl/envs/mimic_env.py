@@ -120,6 +120,7 @@ class MimicEnv(VecEnv, ControllerViews):
         self._num_steps = 0  # policy steps since construction (drives the health-check cadence)
         self._backend_failed = torch.zeros(N, dtype=torch.bool, device=dev)  # graph mode: next step fails
         self.ref_contact = torch.zeros(N, 2, **f32)  # reference contact labels at the current phase
+        self.ref_joint_pos = torch.zeros(N, C.NUM_JOINTS, **f32)  # reference joints (fixed buffer)
         oc = cfg.observations
         self.history = O.History(N, oc.history, obs_dim(oc.policy), dev)  # actor: noisy baseline frames
         # critic (Table I): noise-free baseline + privileged frames, stacked like the actor's
@@ -179,6 +180,7 @@ class MimicEnv(VecEnv, ControllerViews):
             self.sim.qpos[:, 3:7],
             self.ref_contact,
             (self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing),
+            self.ref_joint_pos,
         )
         c.cmd.q_cmd.copy_(cmd["q_cmd"])
         if self.cfg.is_hybrid:
@@ -263,6 +265,7 @@ class MimicEnv(VecEnv, ControllerViews):
     def _update_reference(self) -> None:
         self.ref = self.motion.sample(self.phase_s, self.clip_idx)
         self.ref_contact.copy_(self.ref.contact)  # read by the next step's FCS contact states
+        self.ref_joint_pos.copy_(self.ref.joint_pos)  # and its q_cmd base (joint_pos_base "reference")
         self.ref_body_pos_rel, self.ref_body_quat_rel = relative_reference_bodies(
             self.ref.body_pos_w, self.ref.body_quat_w, self.sim.body_pos_w[:, 0], self.sim.body_quat_w[:, 0]
         )

@@ -97,8 +97,16 @@ def observation_frame(meta: dict, ref: dict, qpos: np.ndarray, qvel: np.ndarray)
     return np.concatenate(parts)
 
 
-def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact: np.ndarray) -> dict:
-    """Raw action → q_cmd, u_ref, w, xdot_cmd (world), as the env's ``process_actions``."""
+def decode_action(
+    meta: dict,
+    a: np.ndarray,
+    base_quat: np.ndarray,
+    ref_contact: np.ndarray,
+    ref_joint_pos: np.ndarray | None = None,
+) -> dict:
+    """Raw action → q_cmd, u_ref, w, xdot_cmd (world), as the env's ``process_actions``;
+    ``ref_joint_pos``: the observation step's reference joints, the base of q_cmd when the metadata's
+    ``joint_pos_base`` is ``"reference"``."""
     act = meta["action"]
     a = np.clip(np.asarray(a, dtype=np.float64), -act["clip"], act["clip"])
     out, i = {}, 0
@@ -106,7 +114,16 @@ def decode_action(meta: dict, a: np.ndarray, base_quat: np.ndarray, ref_contact:
         out["raw_" + name] = a[i : i + d]
         i += d
     q0, tau = np.asarray(meta["default_joint_pos"]), np.asarray(meta["torque_limit"])
-    res = {"q_cmd": q0 + np.asarray(act["joint_pos_scale"]) * out["raw_q_cmd"]}
+    base = act.get("joint_pos_base", "default")
+    if base == "reference":
+        if ref_joint_pos is None:
+            raise ValueError("deploy: metadata joint_pos_base is 'reference': pass the reference joints")
+        q_base = np.asarray(ref_joint_pos, dtype=np.float64)
+    elif base == "default":
+        q_base = q0
+    else:
+        raise ValueError(f"deploy: metadata action.joint_pos_base {base!r}: not 'default' or 'reference'")
+    res = {"q_cmd": q_base + np.asarray(act["joint_pos_scale"]) * out["raw_q_cmd"]}
     if meta["controller"] is None:
         return res
     n = len(q0)

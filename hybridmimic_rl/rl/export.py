@@ -110,6 +110,9 @@ def _action_meta(act_cfg: dict, layout: list[tuple[str, int]]) -> dict:
         "layout": [[name, int(d)] for name, d in layout],
         "clip": float(act_cfg.get("clip", 100.0)),
         "joint_pos_scale": list(act_cfg.get("joint_pos_scale", C.ACTION_SCALE_BEYONDMIMIC.tolist())),
+        # q_cmd = base + joint_pos_scale * a; base "default": default_joint_pos, "reference": the
+        # reference joint positions of the observation's step
+        "joint_pos_base": str(act_cfg.get("joint_pos_base", "default")),
     }
     if "u_ref" in names:
         out["u_ref_scale"] = float(act_cfg.get("u_ref_scale", 0.0))
