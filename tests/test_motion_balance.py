@@ -12,9 +12,14 @@ import numpy as np
 import pytest
 
 from hybridmimic_rl.motion import quality as Q
-from hybridmimic_rl.motion.retarget_balance import balance_stance, single_support_phase, zmp_reference
+from hybridmimic_rl.motion.retarget_balance import (
+    balance_stance,
+    pass_score,
+    single_support_phase,
+    zmp_reference,
+)
 from hybridmimic_rl.motion.retarget_solve import IK_FRAMES, ground_align, solve
-from hybridmimic_rl.motion.retarget_targets import heel_allowance, min_jerk
+from hybridmimic_rl.motion.retarget_targets import HEEL_DOWN, heel_allowance, min_jerk
 from robots.t1.constants import DEFAULT_QPOS, T1_XML
 
 FPS = 50.0
@@ -124,3 +129,41 @@ def test_zmp_reference_and_heel_allowance():
     # the heel of a stance foot stays down while the other foot is up, and fades in after it lands
     h = heel_allowance(stance[:, 1])
     assert (h[3:8] == 0).all() and (h[11:13] == 0).all() and 0 < h[0] < h[2] <= 1
+
+
+def test_heel_of_the_foot_that_stays_comes_down_before_the_other_lifts():
+    """Double support, then the right foot rolls off (frame 20) while the left stays: with
+    ``own`` the left heel may lift early in the double support but is down (0) on the right foot's
+    last stance frame, falling over ``HEEL_DOWN`` frames; the right foot, which leaves first, keeps
+    its full allowance. A two-footed take-off (both stances end together) limits neither heel."""
+    T = 40
+    left = np.ones(T, dtype=bool)
+    right = np.zeros(T, dtype=bool)
+    right[:20] = True
+    h_left = heel_allowance(right, own=left)
+    assert h_left[19] == 0.0 and (h_left[20:] == 0).all()  # on the last double-support frame and after
+    assert h_left[19 - HEEL_DOWN] == pytest.approx(1.0) and np.all(np.diff(h_left[19 - HEEL_DOWN:20]) < 0)
+    np.testing.assert_array_equal(heel_allowance(left, own=right), heel_allowance(left))  # leaves first
+    np.testing.assert_array_equal(heel_allowance(right), np.r_[min_jerk(np.arange(1, 21) / 5), np.zeros(20)])
+    both = np.zeros(T, dtype=bool)
+    both[:20] = True  # a two-footed take-off at frame 20
+    np.testing.assert_array_equal(heel_allowance(both, own=both), heel_allowance(both))
+
+
+def test_balance_returns_its_best_pass_not_its_last(one_leg):
+    """The least-shift passes are judged by the gates (``pass_score``) and the best is returned: an
+    IK whose last pass falls back to the unbalanced first pass (which fails ``zmp``) still gives the
+    balanced clip of the pass before."""
+    tg, stance, _, q0 = one_leg
+    flight = np.zeros(stance.shape[0], dtype=bool)
+    calls = []
+
+    def last_pass_bad(targets, **kw):
+        calls.append(1)
+        return q0 if len(calls) == 3 else solve(targets, **kw)
+
+    q, _, _ = balance_stance(q0, tg, stance, flight, FPS, last_pass_bad, iters=3)
+    assert len(calls) == 3
+    assert pass_score(q0, stance, flight, FPS)[1] > 0.0  # the unbalanced pass fails zmp (margin < 0)
+    assert zmp_gate(q, stance)[0].passed and not np.array_equal(q, q0)
+    assert pass_score(q, stance, flight, FPS) < pass_score(q0, stance, flight, FPS)

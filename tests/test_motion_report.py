@@ -72,13 +72,13 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
 # They are kept in the library on purpose (`scripts/make_mocap.py --keep-failed`). Pinned here so
 # that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
-    "backstep_cmu": {"zmp"},
+    "backstep_cmu": set(),
     "jump_cmu": {"zmp"},
     "kick_cmu": {"zmp"},
     "run_circle_cmu": {"zmp", "joint_speed"},
     "sidestep_cmu": set(),
     "walk_cmu": {"zmp"},
-    "walk_to_squat_cmu": {"zmp"},
+    "walk_to_squat_cmu": set(),
 }
 
 

@@ -18,7 +18,13 @@ built-in clips do (:mod:`.synth.com`, docs/MOTIONS.md "How a built-in clip is ma
    sole fading with the pin blend; pinned soles stay: :func:`.retarget_flight.shifted_targets`),
    and the IK is solved again with a CoM task towards the new CoM (off in flights, which the
    flight edit makes ballistic afterwards); the CoM the legs then give is measured and the shift
-   corrected by the remaining error (``ITERS`` passes).
+   corrected by the remaining error (``ITERS`` passes). With the least-shift target each pass
+   moves the targets by ``DAMP`` of the remaining CoM change: undamped, the passes overshoot at
+   the touch-downs (the CoM the legs give there answers the pelvis shift by more than it; the
+   margin jumps between -45 and +3 mm from pass to pass on walk_to_squat_cmu). The passes still
+   do not converge monotonically, so the step returns **the pass that the gates judge best**
+   (:func:`pass_score`: fewest failed gates other than ``zmp``, then the largest ZMP margin; the
+   gates of :func:`.quality.clip_gates` with ``dynamic=True`` on the pass's ground-aligned clip).
 """
 
 from __future__ import annotations
@@ -26,9 +32,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from robots.t1.constants import GRAVITY
+from robots.t1.constants import GRAVITY, JOINT_NAMES
 
-from .quality import kinematics, stance_intervals
+from .clip import clip_from_trajectory
+from .quality import clip_gates, kinematics, schedule_meta, stance_intervals
 from .retarget_flight import shifted_targets
 from .retarget_targets import TOE_EDGE, pin_weight
 from .retarget_zmp import constrained_com, frame_supports
@@ -41,7 +48,8 @@ WEIGHTS = PreviewWeights(rest=1e-2)  # weak rest: a trimmed clip starts and ends
 HEEL_UP = 0.05  # rad: a foot pitched (heel up) this much stands on its toe edge
 TOE_IN = 0.015  # m: the ZMP point of a foot on its toe edge, behind the edge
 ROLL = 0.06  # m: the single-support ZMP point rolls from this far behind to this far ahead (heel to toe)
-ITERS = 5  # IK passes of the balance step (each re-solves the CoM target from the CoM the last pass gave)
+ITERS = 10  # IK passes of the balance step (each re-solves the CoM target from the CoM the last pass gave)
+DAMP = 0.5  # share of the remaining least-shift CoM change a pass adds to the target shift
 
 
 def single_support_phase(stance: np.ndarray) -> np.ndarray:
@@ -115,12 +123,27 @@ def least_shift_com(com: np.ndarray, kin, stance: np.ndarray, fps: float) -> np.
     return out
 
 
+def pass_score(qpos: np.ndarray, stance: np.ndarray, flight: np.ndarray, fps: float) -> tuple[int, float]:
+    """``(failed gates other than zmp, -ZMP margin)`` of a balance pass (smaller is better): the
+    gates the library report judges a mocap clip by (:func:`.quality.clip_gates`, ``dynamic=True``)
+    on the pass's clip, ground aligned as the retargeter does (the stance feet on ``z = 0``)."""
+    from .retarget_solve import ground_align  # retarget_solve imports nothing of this module
+
+    q = ground_align(qpos, stance)
+    clip = clip_from_trajectory(q[:, :3], q[:, 3:7], q[:, 7:], fps, JOINT_NAMES,
+                                {"contact_schedule": schedule_meta(stance, flight, fps)})
+    gates = clip_gates(clip, dynamic=True)
+    zmp = next(g.value for g in gates if g.name == "zmp")
+    return sum(not g.passed for g in gates if g.name != "zmp"), -float(zmp)
+
+
 def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, flight: np.ndarray,
                    fps: float, solve, iters: int = ITERS, method: str = "least_shift"
                    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Steps 1-3 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
     com_weight=)`` is the IK (:func:`.retarget_solve.solve`). Returns the new ``qpos``, the
-    shifted targets and the CoM target ``(T, 3)``. Too short a clip (< 8 frames) is returned as is."""
+    shifted targets and the CoM target ``(T, 3)`` (least shift: of the best pass, :func:`pass_score`;
+    reference: of the last). Too short a clip (< 8 frames) is returned as is."""
     kin0 = kinematics(qpos)
     com0 = kin0.com
     if qpos.shape[0] < 8 or not np.asarray(stance).any():
@@ -132,15 +155,22 @@ def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarr
     if method != "least_shift":
         target = balanced_com(com0, tg, stance, fps)
         delta[:, :2] = target[:, :2] - com0[:, :2]
+    best: tuple | None = None
     for _ in range(max(1, iters)):
         if method == "least_shift":  # the least change of the CoM the legs gave that the support needs
             target = least_shift_com(kin.com, kin, stance, fps)
-            delta[:, :2] += (target[:, :2] - kin.com[:, :2]) * weight[:, None]
+            delta[:, :2] += DAMP * (target[:, :2] - kin.com[:, :2]) * weight[:, None]
         shifted = shifted_targets(tg, delta, no_flight)
         q = solve(shifted, com=target, com_weight=weight)
         kin = kinematics(q)
         if method != "least_shift":
             delta[:, :2] += (target[:, :2] - kin.com[:, :2]) * weight[:, None]
+        else:
+            score = pass_score(q, stance, flight, fps)
+            if best is None or score < best[0]:
+                best = (score, q, shifted, target)
+    if best is not None:
+        return best[1], best[2], best[3]
     return q, shifted, target
 
 

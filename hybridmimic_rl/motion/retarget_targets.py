@@ -36,6 +36,7 @@ TOE_EDGE = 0.1115  # m, foot-box half length (sole site to toe/heel edge)
 BLEND = 4  # frames over which stance pinning fades in/out (position)
 BLEND_TURN = 8  # frames over which the pinned heading and pitch fade into the human foot's after lift-off
 HEEL_RAMP = 5  # frames over which a stance foot's heel lift fades in after the other foot lands
+HEEL_DOWN = 10  # frames over which the heel of the foot that stays comes down before the other lifts
 LAND_FRAMES = 3  # frames at the start of a stance that set where the foot is pinned
 SWING_CLEAR = 0.012  # m, lowest foot point above the floor in swing (the clip labels contact below 7 mm)
 CLEAR_SMOOTH = 5  # frames: moving average of the human foot clearance (the toe tip is a noisy keypoint)
@@ -129,14 +130,36 @@ def pin_weight(st: np.ndarray) -> np.ndarray:
     return w_prev + w_next
 
 
-def heel_allowance(other: np.ndarray, n: int = HEEL_RAMP) -> np.ndarray:
+def heel_allowance(other: np.ndarray, n: int = HEEL_RAMP, own: np.ndarray | None = None,
+                   down: int = HEEL_DOWN) -> np.ndarray:
     """``(T,)`` in [0, 1]: 0 while the other foot ``other (T,)`` is off the floor, rising with a
     minimum-jerk ramp over ``n`` frames after it lands (the heel of a single-support foot stays
-    down: a foot on its toe edge alone is a support of no area, where no ZMP margin exists)."""
+    down: a foot on its toe edge alone is a support of no area, where no ZMP margin exists).
+
+    With this foot's own stance ``own (T,)``: where the other foot's stance ends before this one's
+    (this foot will stand alone next), the allowance also falls with a minimum-jerk ramp over the
+    last ``down`` frames of the double support, to 0 on the other foot's last stance frame. So as
+    the other foot rolls off on its toe edge, this heel is down: two toe edges side by side are a
+    support a few mm wide (backstep_cmu, docs/MOTIONS.md "Gates of the mocap clips"). Earlier in
+    the double support the heel is free (a foot landing toe first, walking backwards, lowers its
+    heel). Where both stances end on the same frame (a two-footed take-off, the clip's end) both
+    heels may lift."""
     out = np.zeros(other.shape[0])
+    own_end = None if own is None else stance_ends(own)
     for a, b in stance_intervals(other):
         k = np.arange(b - a)
         out[a:b] = min_jerk(np.clip((k + 1) / max(n, 1), 0.0, 1.0))
+        if own_end is not None:
+            fall = min_jerk(np.clip((b - a - 1 - k) / max(down, 1), 0.0, 1.0))
+            out[a:b] = np.where(own_end[a:b] > b, out[a:b] * fall, out[a:b])
+    return out
+
+
+def stance_ends(st: np.ndarray) -> np.ndarray:
+    """``(T,)`` per stance frame the end ``b`` of its stance run ``[a, b)``; -1 off stance."""
+    out = np.full(st.shape[0], -1)
+    for a, b in stance_intervals(st):
+        out[a:b] = b
     return out
 
 
@@ -198,8 +221,9 @@ def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, stance: n
                   flat_single: bool = False) -> dict[str, np.ndarray]:
     """Per-frame IK targets (pelvis pose, trunk orientation, knees, soles with yaw/pitch, elbows,
     hands) of keypoints ``kp`` (at ``fps``) at spatial ``scale``, the feet pinned on ``stance (T,2)``.
-    ``flat_single``: a stance foot lifts its heel only once the other foot stands
-    (:func:`heel_allowance`; the stance balance, :mod:`.retarget_balance`, needs a support with area)."""
+    ``flat_single``: a stance foot lifts its heel only once the other foot stands, and not while
+    the other foot rolls off before it (:func:`heel_allowance`; the stance balance,
+    :mod:`.retarget_balance`, needs a support with area)."""
     arm_h = np.median(np.linalg.norm(kp["l_shoulder"] - kp["l_elbow"], axis=1))
     fore_h = np.median(np.linalg.norm(kp["l_elbow"] - kp["l_hand"], axis=1))
     hip_c = 0.5 * (kp["l_hip"] + kp["r_hip"])
@@ -214,7 +238,7 @@ def build_targets(kp: dict[str, np.ndarray], fps: float, dims: T1Dims, stance: n
         hip_t1 = pelvis + np.einsum("tij,j->ti", R_pelvis, [0.0, sign * dims.hip_half_width, 0.0])
         tg[f"{s}_knee"] = hip_t1 + scale * (kp[f"{s}_knee"] - kp[f"{s}_hip"])
         ankle = hip_t1 + scale * (kp[f"{s}_ankle"] - kp[f"{s}_hip"])
-        heel = heel_allowance(stance[:, 1 - i]) if flat_single else None
+        heel = heel_allowance(stance[:, 1 - i], own=stance[:, i]) if flat_single else None
         for key, v in foot_targets(kp, s, ankle, stance[:, i], scale * clearance[:, i], heel).items():
             tg[f"{s}_{key}"] = v
         sh_t1 = trunk_pos + np.einsum("tij,j->ti", R_trunk, dims.shoulder_in_trunk[i])
