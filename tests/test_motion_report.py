@@ -74,10 +74,10 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
 MOCAP_FAILS = {
     "backstep_cmu": set(),
     "jump_cmu": {"zmp"},
-    "kick_cmu": {"zmp"},
+    "kick_cmu": set(),
     "run_circle_cmu": {"zmp", "joint_speed"},
     "sidestep_cmu": set(),
-    "walk_cmu": {"zmp"},
+    "walk_cmu": set(),
     "walk_to_squat_cmu": set(),
 }
 

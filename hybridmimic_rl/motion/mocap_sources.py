@@ -65,7 +65,10 @@ class MocapSource:
 
 SOURCES: tuple[MocapSource, ...] = (
     MocapSource("walk_cmu", "walk", "07_01", "walk", "07_01.bvh", "007/07_01.bvh", SHARED_COMMIT, 316,
-                note="the whole trial: 2.6 s of steady walking (it starts mid-stride)"),
+                end=2.24,
+                note="2.2 s of steady walking (it starts mid-stride), cut 0.06 s after the last touch-down: "
+                     "the trial ends in single support with the CoM moving past the stance toe, which "
+                     "no ZMP inside that foot can stop without the next step"),
     MocapSource("sidestep_cmu", "sidestep", "83_66", "short sidestep to right", "83_66.bvh",
                 "083/83_66.bvh", SHARED_COMMIT, 672, start=2.8,
                 note="0-2.8 s is standing still; from 2.8 s: the sidestep and the settle"),
