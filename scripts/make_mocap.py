@@ -48,7 +48,7 @@ EXCERPT_DIR = REPO_ROOT / "data" / "mocap" / "cmu"
 FPS = 50.0
 # Clips retargeted with the stance balance step (retarget_bvh(balance=True)); the others are made
 # without it (docs/MOTIONS.md, "Stance balance": measured per clip, with and without).
-BALANCE = {"backstep_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
+BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.
 NO_SPEED_LIMIT = {"run_circle_cmu"}

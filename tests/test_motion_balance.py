@@ -135,7 +135,8 @@ def test_heel_of_the_foot_that_stays_comes_down_before_the_other_lifts():
     """Double support, then the right foot rolls off (frame 20) while the left stays: with
     ``own`` the left heel may lift early in the double support but is down (0) on the right foot's
     last stance frame, falling over ``HEEL_DOWN`` frames; the right foot, which leaves first, keeps
-    its full allowance. A two-footed take-off (both stances end together) limits neither heel."""
+    its full allowance. A two-footed take-off (both stances end together inside the clip) brings
+    both heels down (a flat-footed push-off); two stances that run to the clip's end limit neither."""
     T = 40
     left = np.ones(T, dtype=bool)
     right = np.zeros(T, dtype=bool)
@@ -147,6 +148,8 @@ def test_heel_of_the_foot_that_stays_comes_down_before_the_other_lifts():
     np.testing.assert_array_equal(heel_allowance(right), np.r_[min_jerk(np.arange(1, 21) / 5), np.zeros(20)])
     both = np.zeros(T, dtype=bool)
     both[:20] = True  # a two-footed take-off at frame 20
+    np.testing.assert_array_equal(heel_allowance(both, own=both), h_left)
+    both[:] = True  # standing to the clip's last frame
     np.testing.assert_array_equal(heel_allowance(both, own=both), heel_allowance(both))
 
 

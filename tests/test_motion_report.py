@@ -45,13 +45,14 @@ def test_report_of_a_folder_names_the_failing_clip(tmp_path, capsys):
     assert r["arm_wave"][1] == "built-in" and r["arm_wave"][2] == "6.02" and r["arm_wave"][5] == "-"
     assert r["arm_wave"][-1].startswith("all ") and r["arm_wave"][-1].endswith(" pass |")
     assert r["jump_cmu"][1] == "mocap" and r["jump_cmu"][5].startswith("-9.81 (")  # ballistic flight
-    # the shipped jump_cmu (retargeted with the joint-speed bound) fails the ZMP gate only, by -52 mm at
-    # its push-off (docs/MOTIONS.md, "Gates of the mocap clips"); its joint speed peaks at the bound
-    assert r["jump_cmu"][-1] == "FAIL zmp -0.0518 < 0.005 |" and MOCAP_FAILS["jump_cmu"] == {"zmp"}
+    # the shipped jump_cmu (joint-speed bound, stance balance with a flat-footed push-off) passes every
+    # gate, zmp by +13.6 mm (docs/MOTIONS.md, "Gates of the mocap clips"); its joint speed peaks at the bound
+    assert re.fullmatch(r"all \d+ pass \|", r["jump_cmu"][-1]) and MOCAP_FAILS["jump_cmu"] == set()
+    assert r["jump_cmu"][7] == "14"  # ZMP margin, mm
     speed = Q.gate_joint_speed(Q.clip_qpos(load_compact(tmp_path / "mocap" / "jump_cmu.npz")), 50.0)
     assert speed.passed and speed.value == pytest.approx(0.98, abs=1e-3)  # 0.98 x limit: SPEED_SHARE
     assert "FAIL glitch" in r["kick_tail"][-1] and "foot_skate" in r["kick_tail"][-1]
-    assert "1 of 3 clips pass every gate; failing: jump_cmu, kick_tail" in out
+    assert "2 of 3 clips pass every gate; failing: kick_tail" in out
     assert out_md.read_text().splitlines()[0].startswith("| clip | kind | s | skate")
 
 
@@ -73,7 +74,7 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
 # that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": set(),
-    "jump_cmu": {"zmp"},
+    "jump_cmu": set(),
     "kick_cmu": set(),
     "run_circle_cmu": {"zmp", "joint_speed"},
     "sidestep_cmu": set(),

@@ -105,8 +105,14 @@ def retarget_bvh(
     qpos = solve_(tg)
     shift, com = np.zeros((T, 3)), None
     if balance:
+        def finish(q: np.ndarray, targets: dict[str, np.ndarray], target: np.ndarray) -> np.ndarray:
+            """A balance pass as it leaves the retargeter: with its flights made ballistic."""
+            c = blend_flight_com(target, kinematics(q).com, flight)
+            return make_flights_ballistic(q, targets, flight, fps, solve_, com=c)[0]
+
         q0 = qpos
-        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_, method=balance_method)
+        qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_, method=balance_method,
+                                       finish=finish if flight.any() else None)
         shift = qpos[:, :3] - q0[:, :3]
         com = blend_flight_com(com, kinematics(qpos).com, flight)
     qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve_, com=com)

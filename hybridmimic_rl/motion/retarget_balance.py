@@ -29,6 +29,8 @@ built-in clips do (:mod:`.synth.com`, docs/MOTIONS.md "How a built-in clip is ma
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
@@ -37,6 +39,7 @@ from robots.t1.constants import GRAVITY, JOINT_NAMES
 from .clip import clip_from_trajectory
 from .quality import clip_gates, kinematics, schedule_meta, stance_intervals
 from .retarget_flight import shifted_targets
+from .retarget_solve import ground_align
 from .retarget_targets import TOE_EDGE, pin_weight
 from .retarget_zmp import constrained_com, frame_supports
 from .synth.com import PreviewWeights, second_difference, zmp_preview_batch
@@ -48,6 +51,7 @@ WEIGHTS = PreviewWeights(rest=1e-2)  # weak rest: a trimmed clip starts and ends
 HEEL_UP = 0.05  # rad: a foot pitched (heel up) this much stands on its toe edge
 TOE_IN = 0.015  # m: the ZMP point of a foot on its toe edge, behind the edge
 ROLL = 0.06  # m: the single-support ZMP point rolls from this far behind to this far ahead (heel to toe)
+Finish = Callable[[np.ndarray, dict[str, np.ndarray], np.ndarray], np.ndarray]  # (qpos, targets, com)
 ITERS = 10  # IK passes of the balance step (each re-solves the CoM target from the CoM the last pass gave)
 DAMP = 0.5  # share of the remaining least-shift CoM change a pass adds to the target shift
 
@@ -127,8 +131,6 @@ def pass_score(qpos: np.ndarray, stance: np.ndarray, flight: np.ndarray, fps: fl
     """``(failed gates other than zmp, -ZMP margin)`` of a balance pass (smaller is better): the
     gates the library report judges a mocap clip by (:func:`.quality.clip_gates`, ``dynamic=True``)
     on the pass's clip, ground aligned as the retargeter does (the stance feet on ``z = 0``)."""
-    from .retarget_solve import ground_align  # retarget_solve imports nothing of this module
-
     q = ground_align(qpos, stance)
     clip = clip_from_trajectory(q[:, :3], q[:, 3:7], q[:, 7:], fps, JOINT_NAMES,
                                 {"contact_schedule": schedule_meta(stance, flight, fps)})
@@ -138,12 +140,15 @@ def pass_score(qpos: np.ndarray, stance: np.ndarray, flight: np.ndarray, fps: fl
 
 
 def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, flight: np.ndarray,
-                   fps: float, solve, iters: int = ITERS, method: str = "least_shift"
+                   fps: float, solve, iters: int = ITERS, method: str = "least_shift",
+                   finish: Finish | None = None,
                    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Steps 1-3 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
     com_weight=)`` is the IK (:func:`.retarget_solve.solve`). Returns the new ``qpos``, the
     shifted targets and the CoM target ``(T, 3)`` (least shift: of the best pass, :func:`pass_score`;
-    reference: of the last). Too short a clip (< 8 frames) is returned as is."""
+    reference: of the last). ``finish(qpos, targets, com_target) -> qpos``: what the retargeter
+    does to the pass afterwards (the ballistic flight edit), applied before a pass is judged.
+    Too short a clip (< 8 frames) is returned as is."""
     kin0 = kinematics(qpos)
     com0 = kin0.com
     if qpos.shape[0] < 8 or not np.asarray(stance).any():
@@ -166,7 +171,7 @@ def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarr
         if method != "least_shift":
             delta[:, :2] += (target[:, :2] - kin.com[:, :2]) * weight[:, None]
         else:
-            score = pass_score(q, stance, flight, fps)
+            score = pass_score(q if finish is None else finish(q, shifted, target), stance, flight, fps)
             if best is None or score < best[0]:
                 best = (score, q, shifted, target)
     if best is not None:

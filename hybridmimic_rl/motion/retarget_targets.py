@@ -137,13 +137,14 @@ def heel_allowance(other: np.ndarray, n: int = HEEL_RAMP, own: np.ndarray | None
     down: a foot on its toe edge alone is a support of no area, where no ZMP margin exists).
 
     With this foot's own stance ``own (T,)``: where the other foot's stance ends before this one's
-    (this foot will stand alone next), the allowance also falls with a minimum-jerk ramp over the
-    last ``down`` frames of the double support, to 0 on the other foot's last stance frame. So as
-    the other foot rolls off on its toe edge, this heel is down: two toe edges side by side are a
-    support a few mm wide (backstep_cmu, docs/MOTIONS.md "Gates of the mocap clips"). Earlier in
-    the double support the heel is free (a foot landing toe first, walking backwards, lowers its
-    heel). Where both stances end on the same frame (a two-footed take-off, the clip's end) both
-    heels may lift."""
+    (this foot will stand alone next) or on the same frame inside the clip (a two-footed
+    take-off), the allowance also falls with a minimum-jerk ramp over the last ``down`` frames of
+    the double support, to 0 on the other foot's last stance frame. So in a double support only
+    the foot that leaves first stands on its toe edge: two toe edges side by side are a support a
+    few mm deep (backstep_cmu's rolling-off step, jump_cmu's push-off; docs/MOTIONS.md "Gates of
+    the mocap clips"), and a two-footed jump pushes off flat-footed. Earlier in the double support
+    the heel is free (a foot landing toe first, walking backwards, lowers its heel). Where both
+    stances run to the clip's last frame both heels may lift."""
     out = np.zeros(other.shape[0])
     own_end = None if own is None else stance_ends(own)
     for a, b in stance_intervals(other):
@@ -151,7 +152,8 @@ def heel_allowance(other: np.ndarray, n: int = HEEL_RAMP, own: np.ndarray | None
         out[a:b] = min_jerk(np.clip((k + 1) / max(n, 1), 0.0, 1.0))
         if own_end is not None:
             fall = min_jerk(np.clip((b - a - 1 - k) / max(down, 1), 0.0, 1.0))
-            out[a:b] = np.where(own_end[a:b] > b, out[a:b] * fall, out[a:b])
+            stays = (own_end[a:b] > b) | ((own_end[a:b] == b) & (b < other.shape[0]))
+            out[a:b] = np.where(stays, out[a:b] * fall, out[a:b])
     return out
 
 
