@@ -20,12 +20,13 @@ inspection); the exit code is then 1; 2 if a source is missing. Shared BVH files
 
     python scripts/make_mocap.py --keep-failed    # outside the main checkout: --src /work/shared/mocap/cmu
 
-which exits 1: six clips fail the library report's ``zmp`` gate and are **kept on purpose**, so that
-their tasks (``T1-<Name>CMU-*``) still exist. Their ZMP margins (limit 5 mm inside the support):
-walk_to_squat_cmu +3.6 mm, backstep_cmu -1.3 mm, jump_cmu -52 mm, kick_cmu -241 mm, walk_cmu
--271 mm, run_circle_cmu -744 mm (also ``joint_speed``, 2.14 x the limit); sidestep_cmu passes every
-gate. docs/MOTIONS.md ("Gates of the mocap clips") says why each fails. Without ``--keep-failed``
-only sidestep_cmu is written and the other six files are removed.
+which exits 1: run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside
+the support) and ``joint_speed`` (2.14 x the limit) and is **kept on purpose**, so that its tasks
+(``T1-RunCircleCMU-*``) still exist. The other six, retargeted with the stance balance, pass every
+gate; their ZMP margins: backstep_cmu +18.5 mm, sidestep_cmu +15.6, jump_cmu +13.6, kick_cmu +13.3,
+walk_cmu +9.8, walk_to_squat_cmu +7.8. docs/MOTIONS.md ("Gates of the mocap clips") says how each
+was measured and why run_circle_cmu fails. Without ``--keep-failed`` the six are written and
+run_circle_cmu's file is removed.
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ from hybridmimic_rl.motion.retarget import retarget_bvh
 SHARED_SRC = REPO_ROOT.parent / "shared" / "mocap" / "cmu"
 EXCERPT_DIR = REPO_ROOT / "data" / "mocap" / "cmu"
 FPS = 50.0
-# Clips retargeted with the stance balance step (retarget_bvh(balance=True)); the others are made
-# without it (docs/MOTIONS.md, "Stance balance": measured per clip, with and without).
+# Clips retargeted with the stance balance step (retarget_bvh(balance=True)); run_circle_cmu is made
+# without it (docs/MOTIONS.md, "Gates of the mocap clips": measured per clip, with and without).
 BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.

@@ -162,7 +162,7 @@ def test_make_mocap_ships_no_clip_that_fails_a_gate(tmp_path, capsys):
 def test_make_mocap_does_not_write_a_clip_failing_only_zmp(tmp_path, capsys):
     """The 76_11 excerpt without the balance step passes every kinematic gate, but its CoM stays
     between the feet in single support: it fails the library report's zmp gate (nothing else), so
-    make_mocap does not write it; --keep-failed does (the library's six zmp-failing clips)."""
+    make_mocap does not write it; --keep-failed does (the library's run_circle_cmu)."""
     mod = make_mocap_module()
     assert EXCERPT.name not in mod.BALANCE
     passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)

@@ -65,13 +65,12 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-# The retargeted CMU clips fail the ZMP gate (six of seven: the T1's hips are wider than the scaled
-# human's, so without the stance balance step in single support the CoM stays between the feet;
-# docs/MOTIONS.md, "Gates of the mocap clips"; sidestep_cmu, retargeted with the least-shift balance
-# step, passes every gate, backstep_cmu and walk_to_squat_cmu with it still miss the 5 mm margin on a
-# few frames) and one, run_circle_cmu (retargeted without the joint-speed bound), fails joint speed.
-# They are kept in the library on purpose (`scripts/make_mocap.py --keep-failed`). Pinned here so
-# that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
+# Six of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
+# step (scripts/make_mocap.py: BALANCE); run_circle_cmu, retargeted without it and without the
+# joint-speed bound (the human run's knees are faster than the T1's), fails zmp and joint speed and is
+# kept in the library on purpose (`scripts/make_mocap.py --keep-failed`; docs/MOTIONS.md, "Gates of the
+# mocap clips"). Pinned here so that any change, a fixed clip or a new failure, shows; the built-in
+# clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": set(),
     "jump_cmu": set(),

@@ -21,10 +21,10 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
 5. whole-body IK (:mod:`.retarget_solve`), stance soles weighted 10x, joint limits hard, feet above
    the floor; frames where the root jumps out and back by more than half the glitch limit are
    listed in ``meta["root_spikes"]`` (:func:`~.retarget_solve.spike_frames`);
-6. **stance balance** (``balance``, opt-in; off by default: it balances 2 of the 7 library clips
-   and takes pinned feet out of reach on 3, docs/MOTIONS.md "Stance balance"): the CoM's xy from
-   ZMP preview control on the pinned feet and the schedule, the pelvis shifted by the CoM change
-   and the legs solved again (:mod:`.retarget_balance`);
+6. **stance balance** (``balance``, opt-in; off by default; ``scripts/make_mocap.py`` turns it on
+   for six of the seven library clips, docs/MOTIONS.md "Gates of the mocap clips"): the least CoM
+   change that puts the ZMP inside the pinned feet's support, the pelvis shifted by the CoM change
+   and the legs solved again, the pass the gates judge best kept (:mod:`.retarget_balance`);
 7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
 8. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
