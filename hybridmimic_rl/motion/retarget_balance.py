@@ -19,12 +19,12 @@ built-in clips do (:mod:`.synth.com`, docs/MOTIONS.md "How a built-in clip is ma
    and the IK is solved again with a CoM task towards the new CoM (off in flights, which the
    flight edit makes ballistic afterwards); the CoM the legs then give is measured and the shift
    corrected by the remaining error (``ITERS`` passes). With the least-shift target each pass
-   moves the targets by ``DAMP`` of the remaining CoM change: undamped, the passes overshoot at
-   the touch-downs (the CoM the legs give there answers the pelvis shift by more than it; the
-   margin jumps between -45 and +3 mm from pass to pass on walk_to_squat_cmu). The passes still
-   do not converge monotonically, so the step returns **the pass that the gates judge best**
-   (:func:`pass_score`: fewest failed gates other than ``zmp``, then the largest ZMP margin; the
-   gates of :func:`.quality.clip_gates` with ``dynamic=True`` on the pass's ground-aligned clip).
+   moves the targets by ``DAMP`` of the remaining CoM change (undamped, walk_to_squat_cmu's ZMP
+   margin went -15, +0.8, -30, -34, -32, -26, -0.7 mm over 7 passes; damped, its best pass gives
+   +7.8 mm). The passes still do not converge monotonically, so the step returns **the pass that
+   the gates judge best** (:func:`pass_score`: fewest failed gates other than ``zmp``, then the
+   largest ZMP margin; the gates of :func:`.quality.clip_gates` with ``dynamic=True`` on the
+   pass's ground-aligned clip).
 """
 
 from __future__ import annotations
