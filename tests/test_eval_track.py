@@ -110,6 +110,10 @@ def test_report_fields_and_no_failure_runs_to_the_clip_end(setup, tmp_path):
         assert 0.0 <= r[key] < 1.0, key
     # errors average every step but each episode's last: sum over episodes of (length - 1)
     assert r["spread"]["error_samples"] == sum(round(x / DT) - 1 for x in want)
+    # the joints against the reference's (eval/joints.py), over the same live steps
+    assert 0.0 <= r["joint_rms_err_rad_from_start"] < 1.0
+    assert r["from_start"]["joint_rms_err_rad"] == r["joint_rms_err_rad_from_start"]
+    assert set(r["spread"]["per_joint"]) == set(C.JOINT_NAMES)
 
 
 def test_travel_of_a_policy_that_stays_while_the_reference_glides_away(setup):

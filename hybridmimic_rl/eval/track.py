@@ -40,7 +40,10 @@ train_wall_s`` come from the checkpoint (``iter``, ``tot_timesteps``, ``tot_time
 (:mod:`hybridmimic_rl.rl.chunks`), else null. Per set and per episode also the anchor's travel
 along the reference's and its final horizontal error (:mod:`.travel`: a policy that stays in
 place but keeps its posture reaches the clip's end); the report's ``travel_ratio_from_start`` and
-``final_xy_err_m_from_start`` are the from-phase-0 set's.
+``final_xy_err_m_from_start`` are the from-phase-0 set's. Per set also the joints against the
+reference's (:mod:`.joints`: RMS error, and each hinge's range of motion as a fraction of the
+reference's); ``leg_amplitude_ratio_from_start`` and ``joint_rms_err_rad_from_start`` are the
+from-phase-0 set's.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ from typing import Any
 
 import torch
 
+from hybridmimic_rl.eval.joints import JointLog
 from hybridmimic_rl.eval.per_clip import (
     SpreadStarts,
     clips_note,
@@ -148,7 +152,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
     obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions, device=dev))  # forces a reset of all
     if not bool(dones.all()) or not torch.allclose(env.phase_s, env.sampler.phases):
         raise RuntimeError("track: the forcing step did not reset every env to its start phase")
-    travel = TravelLog(env)
+    travel, joints = TravelLog(env), JointLog(env.sim.qpos.shape[1] - 7, dev)
     alive = torch.ones(N, dtype=torch.bool, device=dev)
     fell = torch.zeros(N, dtype=torch.bool, device=dev)
     length = torch.zeros(N, dtype=torch.long, device=dev)
@@ -167,6 +171,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
         live = alive & ~dones
         sums += step_errors(env).double() * live
         travel.record(env, live)
+        joints.record(env.sim.qpos[:, 7:], env.ref.joint_pos, live)
         samples += live
         alive &= ~dones
         running = int(alive.sum())
@@ -191,6 +196,7 @@ def rollout(env, act, phases: list[float], label: str, log=print, clips: list[in
         "mean_episode_s": float(length.double().mean() * dt),
         "error_samples": n,
         **travel_summary(ratios, final_err),
+        **joints.summary(),
         "per_episode": {
             "start_phase_s": phases,
             "length_s": (length.double() * dt).tolist(),
@@ -319,6 +325,8 @@ def run_track(plan: TrackPlan, log=print) -> dict:
         "mean_time_to_fall_s": spread["mean_time_to_fall_s"],
         "travel_ratio_from_start": start["travel_ratio"],
         "final_xy_err_m_from_start": start["final_xy_err_m"],
+        "leg_amplitude_ratio_from_start": start["leg_amplitude_ratio"],
+        "joint_rms_err_rad_from_start": start["joint_rms_err_rad"],
         "episodes": episodes,
         "device": plan.device,
         "backend": plan.backend,

@@ -68,7 +68,9 @@ def headline(report: dict) -> str:
         f"[track] success {report['success_rate']:.3f} (spread), {report['success_rate_from_start']:.3f} "
         f"(from phase 0) | body {r['body_pos_err_m']} m | anchor {r['anchor_pos_err_m']} m, "
         f"{r['anchor_ori_err_rad']} rad | from phase 0: travel {r['travel_ratio_from_start']} of the "
-        f"reference's, final xy error {r['final_xy_err_m_from_start']} m"
+        f"reference's, final xy error {r['final_xy_err_m_from_start']} m, leg pitch amplitude "
+        f"{r.get('leg_amplitude_ratio_from_start', '–')} of the reference's, joint rms "
+        f"{r.get('joint_rms_err_rad_from_start', '–')} rad"
     )
 
 

@@ -1,0 +1,102 @@
+"""From each start phase, how long does an episode last, and which termination ends it?
+
+Two actors on the task's env (MuJoCo C on the CPU, randomisation and observation noise off,
+terminations evaluated every step): the *reference-PD* tracker (``q_cmd = q_ref`` of each
+step's observation, the other actions 0: the open-loop reference, whether the start states and
+the clip are feasible for the PD alone) and, with ``--checkpoint``, the trained policy (its
+deterministic action). Prints, per start phase, the steps each survived (of ``--steps``) and the
+terminations that fired first.
+
+    python scripts/refpd_probe.py --task T1-WalkToKneel-BeyondMimic --phases 7.0:10.0:0.15 --steps 25
+    python scripts/refpd_probe.py --checkpoint runs/wtk_bm/model_326.pt --phases 7.0:10.0:0.15 --steps 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str]]]:
+    """``(steps survived, the terminations that fired first)`` per start phase; ``act(obs) ->
+    actions``. The env runs with its terminations switched off (no env is reset mid-probe); they
+    are evaluated after every step, and an env's first firing step is its episode's end."""
+    from hybridmimic_rl.eval.per_clip import SpreadStarts
+
+    N, tc = env.num_envs, env.cfg.terminations
+    tc.enabled = False
+    env.sampler = SpreadStarts(torch.tensor(phases, dtype=torch.float32))
+    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long)
+    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions))  # forces a reset to the phases
+    if not bool(dones.all()):
+        raise RuntimeError("probe: the forcing step did not reset every env to its start phase")
+    out: list[tuple[int, list[str]] | None] = [None] * N
+    for k in range(steps):
+        with torch.inference_mode():
+            a = act(obs)
+        obs, _, _, extras = env.step(a)
+        for i in torch.nonzero(extras["time_outs"].bool()).flatten().tolist():
+            if out[i] is None:  # reached the clip's end (the env is reset now)
+                out[i] = (k + 1, ["time_out"])
+        tc.enabled = True
+        terms = env.termination_terms()
+        tc.enabled = False
+        for i in range(N):
+            fired = [name for name, v in terms.items() if bool(v[i])]
+            if out[i] is None and fired:
+                out[i] = (k + 1, fired)
+    return [o if o is not None else (steps, []) for o in out]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--task", help="task id: the reference-PD tracker only")
+    g.add_argument("--checkpoint", help="a policy checkpoint: its task, reference-PD and the policy")
+    p.add_argument("--phases", default="0:10:0.5", help="start:stop:step (s)")
+    p.add_argument("--steps", type=int, default=50, help="policy steps per episode (default 50)")
+    a = p.parse_args(argv)
+    import tasks
+    from hybridmimic_rl.envs.mimic_env import MimicEnv
+    from hybridmimic_rl.eval.track import eval_env_cfg
+    from hybridmimic_rl.rl.policy import load_policy
+
+    t0, t1, dt = (float(x) for x in a.phases.split(":"))
+    phases = [t0 + i * dt for i in range(int(round((t1 - t0) / dt)))]
+    if a.checkpoint:
+        ckpt = torch.load(a.checkpoint, map_location="cpu", weights_only=False)
+        cfg = eval_env_cfg(ckpt, len(phases), "cpu", "mjc", [])
+    else:
+        ckpt = None
+        cfg, _ = tasks.get_cfgs(a.task)
+        cfg.num_envs, cfg.device, cfg.backend, cfg.cuda_graph = len(phases), "cpu", "mjc", False
+        cfg.events.enabled, cfg.observations.noise, cfg.command.adaptive = False, False, False
+    env = MimicEnv(cfg)
+    s = env.scales
+
+    def ref_pd(obs):
+        act = torch.zeros(env.num_envs, env.num_actions)
+        base = env.ref.joint_pos if s.q_from_reference else s.q_offset
+        act[:, :23] = (env.ref.joint_pos - base) / s.q_scale
+        return act
+
+    rows = {"reference-PD": probe(env, ref_pd, phases, a.steps)}
+    if ckpt is not None:
+        policy, _ = load_policy(ckpt, device="cpu")
+        rows[f"policy {ckpt['iter']}"] = probe(env, policy, phases, a.steps)
+    for name, res in rows.items():
+        full = sum(1 for n, _ in res if n == a.steps)
+        print(f"[probe] {name}: {full} of {len(res)} start phases last {a.steps} steps")
+        for t, (n, why) in zip(phases, res, strict=True):
+            print(f"  phase {t:6.2f} s: {n:4d} steps {' '.join(why)}")
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
