@@ -138,3 +138,58 @@ def test_jump_limits_scale_with_the_frame_rate():
     assert ROOT_POSITION.at(50.0) > ROOT_POSITION.at(120.0)
     assert np.rad2deg(ROOT_ROTATION.at(120.0)) == pytest.approx(6.0 + 8000.0 / 120.0**2)
     assert FOOT_POSITION.at(50.0) == pytest.approx(0.025 + 400.0 / 2500.0)
+
+
+def dip(period: float, depth: float = 0.04, T: int = 80, t0: float = 0.4) -> np.ndarray:
+    """Standing, both feet labelled down, the whole robot lowered by a cosine dip
+    ``depth (1 - cos(2 pi (t - t0) / period)) / 2`` over one period from ``t0``: a CoM that starts
+    down at ``depth / 2 (2 pi / period)^2``."""
+    t = np.arange(T) / FPS
+    tau = np.clip(t - t0, 0.0, period)
+    q = standing(T)
+    q[:, 2] -= depth / 2 * (1.0 - np.cos(2 * np.pi * tau / period))
+    return q
+
+
+def test_vertical_force_gate_fails_a_com_that_dips_faster_than_g_in_contact():
+    """A 4 cm dip over 0.2 s starts down at 0.02 (2 pi / 0.2)^2 = 19.7 m/s^2 (2 g): the floor would
+    have to pull the robot down at about one weight. The same dip over 1 s (0.79 m/s^2) passes."""
+    contact = np.ones((80, 2))
+    fast, slow = dip(0.2), dip(1.0)
+    kf, ks = Q.kinematics(fast), Q.kinematics(slow)
+    z = fast[:, 2]  # a rigid translation: the CoM moves exactly as the root
+    want = (GRAVITY + (z[2:] - 2 * z[1:-1] + z[:-2]) * FPS**2) / GRAVITY
+    assert np.allclose(Q.vertical_force(kf.com[:, 2], FPS)[1:-1], want, atol=1e-6)
+    g = Q.gate_vertical_force(kf, contact, FPS)
+    assert not g.passed and g.limit == -Q.FORCE_TOL
+    assert g.value == pytest.approx(want.min(), abs=1e-6) and -1.2 < g.value < -0.5
+    assert "in contact" in g.detail and "frames below" in g.detail
+    bad = np.flatnonzero(want < -Q.FORCE_TOL) + 1
+    assert set(bad) <= set(range(20, 31))  # the dip's first and last frames, where it accelerates down
+    ok = Q.gate_vertical_force(ks, contact, FPS)
+    assert ok.passed and 0.9 < ok.value < 0.95 and "frames below" not in ok.detail
+    still = Q.gate_vertical_force(Q.kinematics(standing(80)), contact, FPS)
+    assert still.value == pytest.approx(1.0, abs=1e-6)  # standing: the floor carries the weight
+
+
+def test_vertical_force_gate_judges_flights_and_is_a_dynamic_gate():
+    """A ballistic flight has force 0 and passes; one flight frame 2 mm low makes the frames either
+    side fall at g + 0.002 fps^2 = g + 5 m/s^2 (force -0.51 weight): fails, with both feet labelled
+    off; the gate goes with the ZMP gate."""
+    T, a, b = 60, 20, 40
+    t = np.arange(T) / FPS
+    tau = np.clip(t - a / FPS, 0.0, (b - a) / FPS)
+    v0 = GRAVITY * (b - a) / FPS / 2
+    q = standing(T)
+    q[:, 2] += v0 * tau - GRAVITY * tau**2 / 2  # takes off upward at frame a, lands at frame b
+    contact = np.ones((T, 2))
+    contact[a + 1 : b] = 0.0
+    g = Q.gate_vertical_force(Q.kinematics(q), contact, FPS)
+    assert g.passed and g.value == pytest.approx(0.0, abs=1e-6)
+    q[30, 2] -= 0.002
+    g = Q.gate_vertical_force(Q.kinematics(q), contact, FPS)
+    assert not g.passed and "both feet labelled off" in g.detail and "frames below -0.05: 29, 31" in g.detail
+    assert g.value == pytest.approx(-0.002 * FPS**2 / GRAVITY, abs=1e-6)
+    names = [r.name for r in Q.run_gates(standing(T), FPS, np.ones((T, 2)))]
+    assert "vertical_force" in names and "zmp" in names
+    assert "vertical_force" not in [r.name for r in Q.run_gates(standing(T), FPS, np.ones((T, 2)), zmp=False)]

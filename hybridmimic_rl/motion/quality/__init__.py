@@ -22,10 +22,13 @@ Gates
   support polygon by 5 mm on every judged frame (:func:`.gates.zmp_frames`: a foot labelled in
   contact, the vertical force at least 25 % of the weight, not within two frames of a frame
   without that or of the clip's first or last frame); a support without area (a foot on its toe
-  edge) counts minus the distance to it. ``joint_speed``: every hinge speed within
-  ``VELOCITY_LIMIT``. Built-in clips, and in the library report every other clip too
-  (:func:`.run.clip_gates` with ``dynamic=True``); the retargeter and importer write a clip on
-  the gates without them.
+  edge) counts minus the distance to it. ``vertical_force``: the floor only pushes, the total
+  vertical contact force ``m (g + c_z_ddot)`` of the FK CoM (unsmoothed central second
+  difference) is at least ``-FORCE_TOL`` (0.05) of the weight on every frame but the first and
+  last, flights and their edges included (:func:`.gates.gate_vertical_force`). ``joint_speed``:
+  every hinge speed within ``VELOCITY_LIMIT``. Built-in clips, and in the library report every
+  other clip too (:func:`.run.clip_gates` with ``dynamic=True``); the retargeter and importer
+  write a clip on the gates without them.
 * ``duration``: built-in clips; ``contacts_alternate`` where ``run_gates(alternate=True)`` (:mod:`.gates`).
 
 ``python -m hybridmimic_rl.motion.quality data/motions`` prints the library's gate report
@@ -42,6 +45,7 @@ from .flight import (
     flights,
 )
 from .gates import (
+    FORCE_TOL,
     JOINT_TOL,
     PENETRATION_MAX,
     SLIP_MAX,
@@ -53,12 +57,14 @@ from .gates import (
     gate_joint_limits,
     gate_joint_speed,
     gate_slip,
+    gate_vertical_force,
     gate_zmp,
     joint_limit_margin,
     signed_distance_inside,
     smoothed_acc,
     support_points,
     swing_sequence,
+    vertical_force,
     zmp_frames,
     zmp_trajectory,
 )
@@ -88,11 +94,12 @@ from .stance import (
 
 __all__ = [
     "FLIGHT_FRAME_TOL", "FLIGHT_MEDIAN_TOL", "Flight", "flight_acceleration", "flight_gates", "flight_mask",
-    "flights", "JOINT_TOL", "PENETRATION_MAX", "SLIP_MAX", "SMOOTH_KERNEL", "ZMP_MARGIN", "gate_alternate",
-    "gate_duration", "gate_floor", "gate_joint_limits", "gate_joint_speed", "gate_slip", "gate_zmp",
-    "joint_limit_margin", "signed_distance_inside", "smoothed_acc", "support_points", "swing_sequence",
-    "zmp_frames", "zmp_trajectory", "clip_glitches", "gate_glitch", "glitch_frames", "SLIP_TOUCH",
-    "TOUCH_Z", "GateResult", "Kinematics", "clip_qpos", "com_z_acc", "kinematics", "runs_to_mask",
-    "stance_intervals", "clip_gates", "run_gates", "HOVER_MAX", "SKATE_MAX", "gate_hover", "gate_schedule",
-    "gate_skate", "schedule_masks", "schedule_meta", "skate_speeds",
+    "flights", "FORCE_TOL", "JOINT_TOL", "PENETRATION_MAX", "SLIP_MAX", "SMOOTH_KERNEL", "ZMP_MARGIN",
+    "gate_alternate", "gate_duration", "gate_floor", "gate_joint_limits", "gate_joint_speed", "gate_slip",
+    "gate_vertical_force", "gate_zmp", "joint_limit_margin", "signed_distance_inside", "smoothed_acc",
+    "support_points", "swing_sequence", "vertical_force", "zmp_frames", "zmp_trajectory", "clip_glitches",
+    "gate_glitch", "glitch_frames", "SLIP_TOUCH", "TOUCH_Z", "GateResult", "Kinematics", "clip_qpos",
+    "com_z_acc", "kinematics", "runs_to_mask", "stance_intervals", "clip_gates", "run_gates", "HOVER_MAX",
+    "SKATE_MAX", "gate_hover", "gate_schedule", "gate_skate", "schedule_masks", "schedule_meta",
+    "skate_speeds",
 ]

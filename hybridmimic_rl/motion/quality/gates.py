@@ -1,6 +1,6 @@
 """Pose and support gates: joint limits (and their margin), joint speed, floor penetration, stance
-slip of the contact labels, duration, cart-table ZMP inside the support polygon, alternating
-swings. See the package docstring for each gate's definition."""
+slip of the contact labels, duration, cart-table ZMP inside the support polygon, a vertical
+contact force that never pulls, alternating swings. See the package docstring for each gate's definition."""
 
 from __future__ import annotations
 
@@ -11,13 +11,16 @@ from scipy.spatial import ConvexHull
 from hybridmimic_rl.motion.synth.com import LOW_FORCE, second_difference
 from robots.t1.constants import FOOT_GEOMS, GRAVITY, JOINT_NAMES, VELOCITY_LIMIT
 
-from .kin import BOTTOM, SLIP_TOUCH, TOUCH_Z, GateResult, Kinematics, model, stance_intervals
+from .kin import BOTTOM, SLIP_TOUCH, TOUCH_Z, GateResult, Kinematics, com_z_acc, model, stance_intervals
 
 JOINT_TOL = 1e-6
 PENETRATION_MAX = 0.005
 SLIP_MAX = 0.02
 ZMP_MARGIN = 0.005
 SMOOTH_KERNEL = np.array([1.0, 4.0, 6.0, 4.0, 1.0]) / 16.0
+# weights: the FK CoM's second difference on the built-in clips' ballistic flights (force 0 exactly)
+# is at most 0.0068 weight below 0; 0.05 weight is 0.2 mm of z_{k+1} - 2 z_k + z_{k-1} at 50 fps
+FORCE_TOL = 0.05
 
 
 def gate_joint_limits(qpos: np.ndarray) -> GateResult:
@@ -161,6 +164,33 @@ def gate_zmp(kin: Kinematics, contact: np.ndarray, fps: float) -> GateResult:
     detail += f"; {below} below {1000 * ZMP_MARGIN:.0f} mm" if below else ""
     detail += f"; {line} with a support of no area, a foot on its toe or heel edge" if line else ""
     return GateResult("zmp", bool(dist[w] >= ZMP_MARGIN), float(dist[w]), ZMP_MARGIN, detail + ")")
+
+
+def vertical_force(com_z: np.ndarray, fps: float) -> np.ndarray:
+    """``(T,)`` total vertical contact force per unit weight ``(g + c_z_ddot) / g``, ``c_z_ddot`` the
+    unsmoothed central second difference (:func:`.kin.com_z_acc`; NaN on the first and last frame)."""
+    return (GRAVITY + com_z_acc(np.asarray(com_z, dtype=np.float64), fps)) / GRAVITY
+
+
+def gate_vertical_force(kin: Kinematics, contact: np.ndarray, fps: float) -> GateResult:
+    """The floor only pushes: ``m (g + c_z_ddot) >= -FORCE_TOL`` weight on every frame with a central
+    second difference (all but the first and last). If the CoM acceleration is ``>= -g`` at every
+    instant, its central second difference, a triangle-weighted mean over ``[t_{k-1}, t_{k+1}]``,
+    is too, so the rule holds on flight, take-off and touch-down frames as well (in a flight the
+    force is 0; :mod:`.flight` judges how close). The value is the smallest force (in weights)."""
+    f = vertical_force(kin.com[:, 2], fps)
+    if f.size < 3:
+        return GateResult("vertical_force", True, 0.0, -FORCE_TOL, "weight (no frame to judge)")
+    inner = f[1:-1]
+    k = int(np.argmin(inner)) + 1
+    bad = np.flatnonzero(inner < -FORCE_TOL) + 1
+    where = "in contact" if contact[k].max() > 0.5 else "both feet labelled off"
+    detail = f"weight, min at frame {k} ({where})"
+    if bad.size:
+        shown = ", ".join(str(int(j)) for j in bad[:8]) + (" ..." if bad.size > 8 else "")
+        detail += f"; {bad.size} frames below -{FORCE_TOL:g}: {shown}"
+    low = float(inner.min())
+    return GateResult("vertical_force", bool(low >= -FORCE_TOL), low, -FORCE_TOL, detail)
 
 
 def swing_sequence(contact: np.ndarray, min_frames: int = 3) -> list[int]:

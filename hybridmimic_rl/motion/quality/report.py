@@ -1,6 +1,7 @@
 """The gate report of a folder of clips (the library: ``data/motions``): per clip its duration, foot
 skate and hover on its stance frames, the CoM's vertical acceleration in its flights (frame by
-frame), its joint-limit margin, its ZMP margin and peak joint speed, and which gates fail. Every
+frame), its joint-limit margin, its ZMP margin, smallest vertical force and peak joint speed, and
+which gates fail. Every
 clip is judged for ZMP and joint speed: the built-ins by their own gate set, the others (mocap,
 imported) by :func:`.run.clip_gates` with ``dynamic=True``. The command line is :mod:`.__main__`."""
 
@@ -49,8 +50,8 @@ class ClipRow:
 
 def clip_row(name: str, clip) -> ClipRow:
     """Measure one clip (:class:`ClipRow`); built-in clips (made by ``make_motions.py``) get their
-    own gates (duration, ZMP, joint speed too), the others :func:`.run.clip_gates` with the ZMP
-    and joint-speed gates (``dynamic=True``)."""
+    own gates (duration, ZMP, vertical force, joint speed too), the others :func:`.run.clip_gates`
+    with the ZMP, vertical-force and joint-speed gates (``dynamic=True``)."""
     from hybridmimic_rl.motion.library import BUILTIN_DURATIONS
 
     q = clip_qpos(clip)
@@ -99,8 +100,8 @@ def report_rows(folder: Path) -> list[ClipRow]:
 
 
 HEAD = ("| clip | kind | s | skate median / max mm/s | hover max mm | flight a_z m/s^2: median "
-        "(min .. max, frames) | joint-limit margin rad | ZMP margin mm | joint speed x limit | gates |\n"
-        "|---|---|---|---|---|---|---|---|---|---|")
+        "(min .. max, frames) | joint-limit margin rad | ZMP margin mm | min vertical force weight | "
+        "joint speed x limit | gates |\n|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def joint_of(g: GateResult) -> str:
@@ -117,10 +118,11 @@ def markdown(rows: list[ClipRow]) -> str:
             f"{r.flight_median:.2f} ({r.flight_min:.2f} .. {r.flight_max:.2f}, {r.flight_frames})")
         failed = "FAIL " + "; ".join(g.missed() for g in r.failed)
         gates = f"all {len(r.gates)} pass" if not r.failed else failed
-        zmp, speed = r.gate("zmp"), r.gate("joint_speed")
+        zmp, force, speed = r.gate("zmp"), r.gate("vertical_force"), r.gate("joint_speed")
         zmp_s = "-" if zmp is None else f"{1000 * zmp.value:.0f}"
+        force_s = "-" if force is None else f"{force.value:+.3f}"
         speed_s = "-" if speed is None else f"{speed.value:.3f} ({joint_of(speed)})"
         lines.append(f"| `{r.name}` | {r.kind} | {r.seconds:.2f} | {1000 * r.skate_median:.1f} / "
                      f"{1000 * r.skate_max:.1f} | {1000 * r.hover_max:.1f} | {fl} | {max(r.margin, 0.0):.3f} "
-                     f"({r.margin_joint}) | {zmp_s} | {speed_s} | {gates} |")
+                     f"({r.margin_joint}) | {zmp_s} | {force_s} | {speed_s} | {gates} |")
     return "\n".join(lines)

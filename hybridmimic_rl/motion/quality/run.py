@@ -12,6 +12,7 @@ from .gates import (
     gate_joint_limits,
     gate_joint_speed,
     gate_slip,
+    gate_vertical_force,
     gate_zmp,
 )
 from .glitches import clip_glitches, gate_glitch, glitch_frames
@@ -22,10 +23,11 @@ from .stance import gate_hover, gate_schedule, gate_skate, schedule_masks
 def run_gates(
     qpos: np.ndarray, fps: float, contact: np.ndarray, duration: float | None = None, zmp: bool = True,
     alternate: bool = False, speed: bool = False, flight: bool = True,
-    schedule: tuple[np.ndarray, np.ndarray] | None = None,
+    schedule: tuple[np.ndarray, np.ndarray] | None = None, force: bool | None = None,
 ) -> list[GateResult]:
     """All applicable gates of one clip: joint limits, floor, slip, glitch, foot skate and hover
     (on the ``schedule``'s stance frames, else on the contact labels), optionally duration, ZMP,
+    the vertical force (``force``; by default with the ZMP: both are the dynamic gates),
     alternation and joint speed, the contact schedule (with a ``schedule``: ``(stance (T,2),
     flight (T,))``) and, if the clip has a flight (in the schedule if it has one, else by the
     labels), the per-frame flight gates."""
@@ -41,6 +43,8 @@ def run_gates(
         out.append(gate_duration(T, fps, duration))
     if zmp:
         out.append(gate_zmp(kin, contact, fps))
+    if zmp if force is None else force:
+        out.append(gate_vertical_force(kin, contact, fps))
     if alternate:
         out.append(gate_alternate(contact))
     if speed:
@@ -57,9 +61,9 @@ def run_gates(
 def clip_gates(clip, dynamic: bool = False) -> list[GateResult]:
     """The gates of a retargeted or imported clip (:func:`run_gates`, on its stored contact
     schedule if it has one). ``dynamic=False`` (the retargeter's and importer's gates, which
-    decide whether a clip is written): without ZMP and joint speed, since a kinematic retarget
-    of human motion is not dynamically planned. ``dynamic=True`` (the library report,
+    decide whether a clip is written): without ZMP, vertical force and joint speed, since a
+    kinematic retarget of human motion is not dynamically planned. ``dynamic=True`` (the library report,
     :mod:`.report`, judges every mocap clip so): with the ``zmp`` and ``joint_speed`` gates of
-    the built-in clips, same definitions and limits (docs/MOTIONS.md)."""
+    the built-in clips and ``vertical_force``, same definitions and limits (docs/MOTIONS.md)."""
     sched = schedule_masks(clip.meta, clip.num_frames, clip.fps)
     return run_gates(clip_qpos(clip), clip.fps, clip.contact, zmp=dynamic, speed=dynamic, schedule=sched)
