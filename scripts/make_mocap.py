@@ -50,6 +50,10 @@ FPS = 50.0
 # Clips retargeted with the stance balance step (retarget_bvh(balance=True)); run_circle_cmu is made
 # without it (docs/MOTIONS.md, "Gates of the mocap clips": measured per clip, with and without).
 BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
+# Balanced clips whose CoM height is lowered where the floor would pull (retarget_bvh(push=True),
+# retarget_force.py); kick_cmu and walk_to_squat_cmu without it: with it they fail zmp
+# (-30 mm / +2.2 mm), without it vertical_force only (docs/MOTIONS.md, "Gates of the mocap clips").
+PUSH = {"backstep_cmu", "jump_cmu", "sidestep_cmu", "walk_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.
 NO_SPEED_LIMIT = {"run_circle_cmu"}
@@ -65,7 +69,8 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale,
-                           balance=src.name in BALANCE, speed_limit=src.name not in NO_SPEED_LIMIT)
+                           balance=src.name in BALANCE, speed_limit=src.name not in NO_SPEED_LIMIT,
+                           push=src.name in PUSH)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
     first, last = clip.meta["bvh_frames"]

@@ -72,13 +72,15 @@ def retarget_bvh(
     balance: bool = False,
     speed_limit: bool = True,
     balance_method: str = "least_shift",
+    push: bool = True,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
     ``start``/``end``: the action window in seconds of the BVH (frame 1 = 0 s), default the whole
     clip; ``time_scale``: ``auto`` | ``froude`` | ``none`` (:func:`time_factor_for`). Bad input
     (rate, skeleton, window, pose) raises :class:`~.retarget_checks.RetargetInputError` before
-    the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default).
+    the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default);
+    ``push``: with it, the CoM height lowered where the floor would pull (:mod:`.retarget_force`).
     """
     from robots.t1.constants import JOINT_NAMES
 
@@ -112,7 +114,7 @@ def retarget_bvh(
 
         q0 = qpos
         qpos, tg, com = balance_stance(qpos, tg, stance, flight, fps, solve_, method=balance_method,
-                                       finish=finish if flight.any() else None)
+                                       finish=finish if flight.any() else None, push=push)
         shift = qpos[:, :3] - q0[:, :3]
         com = blend_flight_com(com, kinematics(qpos).com, flight)
     qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve_, com=com)
@@ -125,7 +127,8 @@ def retarget_bvh(
             "flights": flights, "rejected_flights": rejected,
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
             "com_flight_correction_m": float(np.abs(delta).max()), "root_spikes": spikes,
-            "balance": bool(balance), "speed_limit": bool(speed_limit),
+            "balance": bool(balance), "pushing_height": bool(balance and push),
+            "speed_limit": bool(speed_limit),
             "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)

@@ -24,7 +24,9 @@ built-in clips do (:mod:`.synth.com`, docs/MOTIONS.md "How a built-in clip is ma
    +7.8 mm). The passes still do not converge monotonically, so the step returns **the pass that
    the gates judge best** (:func:`pass_score`: fewest failed gates other than ``zmp``, then the
    largest ZMP margin; the gates of :func:`.quality.clip_gates` with ``dynamic=True`` on the
-   pass's ground-aligned clip).
+   pass's ground-aligned clip). With ``push`` each pass's CoM height target is the IK's, lowered
+   where it falls faster than ``(1 - FORCE_MIN) g`` (:mod:`.retarget_force`), and the pelvis, knee
+   and arm targets move down with it (``DAMP`` of the change per pass, as in xy).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from robots.t1.constants import GRAVITY, JOINT_NAMES
 from .clip import clip_from_trajectory
 from .quality import clip_gates, kinematics, schedule_meta, stance_intervals
 from .retarget_flight import shifted_targets
+from .retarget_force import pushing_height
 from .retarget_solve import ground_align
 from .retarget_targets import TOE_EDGE, pin_weight
 from .retarget_zmp import constrained_com, frame_supports
@@ -141,13 +144,15 @@ def pass_score(qpos: np.ndarray, stance: np.ndarray, flight: np.ndarray, fps: fl
 
 def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarray, flight: np.ndarray,
                    fps: float, solve, iters: int = ITERS, method: str = "least_shift",
-                   finish: Finish | None = None,
+                   finish: Finish | None = None, push: bool = True,
                    ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """Steps 1-3 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
     com_weight=)`` is the IK (:func:`.retarget_solve.solve`). Returns the new ``qpos``, the
     shifted targets and the CoM target ``(T, 3)`` (least shift: of the best pass, :func:`pass_score`;
     reference: of the last). ``finish(qpos, targets, com_target) -> qpos``: what the retargeter
     does to the pass afterwards (the ballistic flight edit), applied before a pass is judged.
+    ``push``: the least-shift CoM target's height is also lowered where the floor would have to
+    pull (:func:`.retarget_force.pushing_height`, flights excepted), and the targets follow it.
     Too short a clip (< 8 frames) is returned as is."""
     kin0 = kinematics(qpos)
     com0 = kin0.com
@@ -164,7 +169,9 @@ def balance_stance(qpos: np.ndarray, tg: dict[str, np.ndarray], stance: np.ndarr
     for _ in range(max(1, iters)):
         if method == "least_shift":  # the least change of the CoM the legs gave that the support needs
             target = least_shift_com(kin.com, kin, stance, fps)
-            delta[:, :2] += DAMP * (target[:, :2] - kin.com[:, :2]) * weight[:, None]
+            if push:  # the floor only pushes
+                target[:, 2] = pushing_height(kin.com[:, 2], fps, free=flight)
+            delta += DAMP * (target - kin.com) * weight[:, None]
         shifted = shifted_targets(tg, delta, no_flight)
         q = solve(shifted, com=target, com_weight=weight)
         kin = kinematics(q)

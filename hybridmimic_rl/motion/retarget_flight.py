@@ -15,7 +15,11 @@ distribution and a leg swinging up (a soccer kick's leap), does not follow the h
 3. the IK targets (pelvis, knees, arms, the soles in the air) move by ``delta``, pinned soles
    stay, and a CoM task (weighted in and out around the flight) tracks ``c + delta``;
 4. in the flight frames the remaining CoM error is removed by moving the root (the whole robot
-   translates with it; both feet are in the air).
+   translates with it; both feet are in the air): onto the ``-g`` path between the CoM the IK
+   gave on the stance frames either side of the flight (:func:`flight_path`), so the take-off and
+   touch-down frames' accelerations are also those of a flight (the IK's CoM on the stance frame
+   beside a flight misses ``c + delta`` by up to 9 mm, jump_cmu's push-off: a flight path through
+   ``c + delta`` then starts 3.4 g down on its first frame, a floor that pulls).
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import numpy as np
 
 from robots.t1.constants import GRAVITY
 
-from .quality import kinematics
+from .quality import kinematics, stance_intervals
 from .retarget_targets import TOE_EDGE, pin_weight
 
 FLOOR_MARGIN = 0.003  # m: lowest point of a foot in the air above the floor after the shift
@@ -75,6 +79,23 @@ def shifted_targets(tg: dict[str, np.ndarray], delta: np.ndarray, flight: np.nda
     return out
 
 
+def flight_path(com: np.ndarray, flight: np.ndarray, fps: float) -> np.ndarray:
+    """``(T, 3)``: ``com`` with every flight ``[a, b)`` that has a stance frame on both sides
+    replaced by the ballistic path (``(0, 0, -g)`` second differences on frames ``a .. b-1``)
+    from ``com[a-1]`` to ``com[b]``; a flight at the clip's edge is left as it is."""
+    out = np.array(com, dtype=np.float64, copy=True)
+    T = out.shape[0]
+    for a, b in stance_intervals(flight):
+        if a < 1 or b > T - 1:
+            continue
+        k = np.arange(a - 1, b + 1)
+        s = (k - (a - 1)) / (b - a + 1.0)
+        path = (1.0 - s)[:, None] * out[a - 1] + s[:, None] * out[b]
+        path[:, 2] += 0.5 * GRAVITY * (k - (a - 1)) * (b - k) / fps**2
+        out[a:b] = path[1:-1]
+    return out
+
+
 def make_flights_ballistic(qpos: np.ndarray, tg: dict[str, np.ndarray], flight: np.ndarray, fps: float,
                            solve, com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Steps 1-4 of the module docstring on a first-pass ``qpos``; ``solve(targets, com=,
@@ -90,7 +111,7 @@ def make_flights_ballistic(qpos: np.ndarray, tg: dict[str, np.ndarray], flight: 
     weight = np.ones(qpos.shape[0]) if hold else pin_weight(flight)
     q = solve(shifted_targets(tg, delta, flight), com=com + delta, com_weight=weight)
     kin = kinematics(q)
-    residual = com + delta - kin.com
+    residual = flight_path(np.where(flight[:, None], com + delta, kin.com), flight, fps) - kin.com
     # the root moves the whole robot; keep the feet in the air above the floor
     residual[:, 2] = np.maximum(residual[:, 2], FLOOR_MARGIN - kin.foot_low().min(axis=1))
     q = q.copy()
