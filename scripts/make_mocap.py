@@ -20,13 +20,14 @@ inspection); the exit code is then 1; 2 if a source is missing. Shared BVH files
 
     python scripts/make_mocap.py --keep-failed    # outside the main checkout: --src /work/shared/mocap/cmu
 
-which exits 1: run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside
-the support) and ``joint_speed`` (2.14 x the limit) and is **kept on purpose**, so that its tasks
-(``T1-RunCircleCMU-*``) still exist. The other six, retargeted with the stance balance, pass every
-gate; their ZMP margins: backstep_cmu +18.5 mm, sidestep_cmu +15.6, jump_cmu +13.6, kick_cmu +13.3,
-walk_cmu +9.8, walk_to_squat_cmu +7.8. docs/MOTIONS.md ("Gates of the mocap clips") says how each
-was measured and why run_circle_cmu fails. Without ``--keep-failed`` the six are written and
-run_circle_cmu's file is removed.
+which exits 1: three clips fail and are **kept on purpose**, so that their tasks still exist:
+run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside the support),
+``vertical_force`` (-2.37 weight; limit -0.05) and ``joint_speed`` (2.14 x the limit); kick_cmu
+(-2.26 weight, its landing and take-off) and walk_to_squat_cmu (-2.57) fail ``vertical_force``
+only. The other four pass every gate: backstep_cmu, sidestep_cmu, jump_cmu and walk_cmu, balanced
+with the pushing CoM height (``PUSH``). docs/MOTIONS.md ("Gates of the mocap clips") says how each
+was measured and why the three fail. Without ``--keep-failed`` the four are written and the three
+files are removed.
 """
 
 from __future__ import annotations

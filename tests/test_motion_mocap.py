@@ -132,9 +132,11 @@ FAILING = MocapSource("kick_tail_cmu", "kick", "10_06", "soccer - kick ball", "1
 
 def test_make_mocap_writes_a_passing_clip_with_provenance(tmp_path, capsys, monkeypatch):
     """The 76_11 excerpt with the stance balance step (as make_mocap retargets the clips it lists
-    in ``BALANCE``) passes every gate of the library report, zmp and joint_speed included: written."""
+    in ``BALANCE`` and ``PUSH``) passes every gate of the library report, zmp, vertical_force and
+    joint_speed included: written."""
     mod = make_mocap_module()
     monkeypatch.setattr(mod, "BALANCE", mod.BALANCE | {EXCERPT.name})
+    monkeypatch.setattr(mod, "PUSH", mod.PUSH | {EXCERPT.name})
     passed, row = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)
     assert passed and row.startswith("| backstep_excerpt_cmu |")
     clip = load_compact(tmp_path / "backstep_excerpt_cmu.npz")
@@ -159,20 +161,23 @@ def test_make_mocap_ships_no_clip_that_fails_a_gate(tmp_path, capsys):
     assert not passed and stale.is_file()
 
 
-def test_make_mocap_does_not_write_a_clip_failing_only_zmp(tmp_path, capsys):
+def test_make_mocap_does_not_write_a_clip_failing_only_dynamic_gates(tmp_path, capsys):
     """The 76_11 excerpt without the balance step passes every kinematic gate, but its CoM stays
-    between the feet in single support: it fails the library report's zmp gate (nothing else), so
-    make_mocap does not write it; --keep-failed does (the library's run_circle_cmu)."""
+    between the feet in single support and dips faster than g: it fails the library report's zmp
+    and vertical_force gates (nothing else), so make_mocap does not write it; --keep-failed does
+    (the library's run_circle_cmu)."""
     mod = make_mocap_module()
     assert EXCERPT.name not in mod.BALANCE
     passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)
     assert not passed and list(tmp_path.iterdir()) == []
     out = capsys.readouterr().out
     assert "NOT WRITTEN" in out and re.search(r"^ +zmp +FAIL +-0\.", out, re.M), out
-    assert not re.search(r"^ +(?!zmp )\w+ +FAIL ", out, re.M), out  # no other gate fails
+    assert re.search(r"^ +vertical_force +FAIL +-", out, re.M), out
+    assert not re.search(r"^ +(?!zmp |vertical_force )\w+ +FAIL ", out, re.M), out  # no other gate fails
     passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path, keep_failed=True)
     clip = load_compact(tmp_path / "backstep_excerpt_cmu.npz")
-    assert not passed and [g.name for g in Q.clip_gates(clip, dynamic=True) if not g.passed] == ["zmp"]
+    failed = [g.name for g in Q.clip_gates(clip, dynamic=True) if not g.passed]
+    assert not passed and failed == ["zmp", "vertical_force"]
 
 
 @pytest.mark.parametrize("name", MOCAP)

@@ -46,9 +46,10 @@ def test_report_of_a_folder_names_the_failing_clip(tmp_path, capsys):
     assert r["arm_wave"][-1].startswith("all ") and r["arm_wave"][-1].endswith(" pass |")
     assert r["jump_cmu"][1] == "mocap" and r["jump_cmu"][5].startswith("-9.81 (")  # ballistic flight
     # the shipped jump_cmu (joint-speed bound, stance balance with a flat-footed push-off) passes every
-    # gate, zmp by +13.6 mm (docs/MOTIONS.md, "Gates of the mocap clips"); its joint speed peaks at the bound
+    # gate, zmp by +11.6 mm, vertical_force (docs/MOTIONS.md, "Gates of the mocap clips"); its joint
+    # speed peaks at the bound
     assert re.fullmatch(r"all \d+ pass \|", r["jump_cmu"][-1]) and MOCAP_FAILS["jump_cmu"] == set()
-    assert r["jump_cmu"][7] == "14"  # ZMP margin, mm
+    assert r["jump_cmu"][7] == "12" and r["jump_cmu"][8] == "-0.000"  # ZMP margin mm, min vertical force
     speed = Q.gate_joint_speed(Q.clip_qpos(load_compact(tmp_path / "mocap" / "jump_cmu.npz")), 50.0)
     assert speed.passed and speed.value == pytest.approx(0.98, abs=1e-3)  # 0.98 x limit: SPEED_SHARE
     assert "FAIL glitch" in r["kick_tail"][-1] and "foot_skate" in r["kick_tail"][-1]
@@ -65,20 +66,21 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-# Six of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
-# step (scripts/make_mocap.py: BALANCE); run_circle_cmu, retargeted without it and without the
-# joint-speed bound (the human run's knees are faster than the T1's), fails zmp and joint speed and is
-# kept in the library on purpose (`scripts/make_mocap.py --keep-failed`; docs/MOTIONS.md, "Gates of the
-# mocap clips"). Pinned here so that any change, a fixed clip or a new failure, shows; the built-in
-# clips pass every gate.
+# Four of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
+# step (scripts/make_mocap.py: BALANCE) and the pushing CoM height (PUSH); kick_cmu (its landing) and
+# walk_to_squat_cmu, balanced without PUSH (with it they fail zmp), fail vertical_force: the floor would
+# pull; run_circle_cmu, retargeted without the balance and without the joint-speed bound (the human run's
+# knees are faster than the T1's), fails zmp, vertical_force and joint speed. All three are kept in the
+# library on purpose (`scripts/make_mocap.py --keep-failed`; docs/MOTIONS.md, "Gates of the mocap clips").
+# Pinned here so that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": set(),
     "jump_cmu": set(),
-    "kick_cmu": set(),
-    "run_circle_cmu": {"zmp", "joint_speed"},
+    "kick_cmu": {"vertical_force"},
+    "run_circle_cmu": {"zmp", "vertical_force", "joint_speed"},
     "sidestep_cmu": set(),
     "walk_cmu": set(),
-    "walk_to_squat_cmu": set(),
+    "walk_to_squat_cmu": {"vertical_force"},
 }
 
 
@@ -152,5 +154,5 @@ def test_report_table_has_the_zmp_margin_and_the_joint_speed(tmp_path, capsys):
     save_compact(mocap_clip(q), tmp_path / "fast_head.npz")
     assert main([str(tmp_path)]) == 1
     r = rows(capsys.readouterr().out)["fast_head"]
-    assert r[1] == "mocap" and int(r[7]) > 50 and r[8] == "1.111 (AAHead_yaw)"
+    assert r[1] == "mocap" and int(r[7]) > 50 and r[9] == "1.111 (AAHead_yaw)"
     assert r[-1] == "FAIL joint_speed 1.11 > 1 |"
