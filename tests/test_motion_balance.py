@@ -170,3 +170,40 @@ def test_balance_returns_its_best_pass_not_its_last(one_leg):
     assert pass_score(q0, stance, flight, FPS)[1] > 0.0  # the unbalanced pass fails zmp (margin < 0)
     assert zmp_gate(q, stance)[0].passed and not np.array_equal(q, q0)
     assert pass_score(q, stance, flight, FPS) < pass_score(q0, stance, flight, FPS)
+
+
+def test_pushing_height_lowers_a_dip_to_at_most_the_allowed_fall_and_nothing_else():
+    """A 7 cm pelvis drop over 3 frames and back (walk_cmu's reach dip) falls at 58 m/s^2 on its
+    first frame; the pushing height is below it, falls no faster than (1 - FORCE_MIN) g and equals
+    it away from the dip; flight frames are left as they are."""
+    from hybridmimic_rl.motion.retarget_force import FORCE_MIN, pushing_height
+    from robots.t1.constants import GRAVITY
+
+    fps = 50.0
+    t = np.arange(100) / fps
+    z = 0.7 - 0.07 * np.clip((t - 1.0) / 0.06, 0, 1) + 0.07 * np.clip((t - 1.12) / 0.06, 0, 1)
+    acc = lambda x: (x[2:] - 2 * x[1:-1] + x[:-2]) * fps**2  # noqa: E731
+    assert acc(z).min() < -50.0
+    zn = pushing_height(z, fps)
+    assert np.all(zn <= z + 1e-12) and acc(zn).min() >= -(1.0 - FORCE_MIN) * GRAVITY - 1e-6
+    changed = np.flatnonzero(z - zn > 1e-9)
+    assert changed.min() >= 40 and changed.max() <= 65 and (z - zn).max() < 0.03  # local
+    free = np.zeros(100, dtype=bool)
+    free[45:60] = True
+    assert np.array_equal(pushing_height(z, fps, free=free)[45:60], z[45:60])
+
+
+def test_flight_path_is_ballistic_between_the_stance_frames_either_side():
+    from hybridmimic_rl.motion.retarget_flight import flight_path
+    from robots.t1.constants import GRAVITY
+
+    fps, T = 50.0, 40
+    com = np.zeros((T, 3))
+    com[:, 2] = 0.5 + 0.01 * np.arange(T)
+    com[15, 2] -= 0.009  # the IK misses the push-off frame
+    flight = np.zeros(T, dtype=bool)
+    flight[16:26] = True
+    out = flight_path(com, flight, fps)
+    assert np.array_equal(out[~flight], com[~flight])  # stance frames are the IK's
+    d2 = (out[2:, 2] - 2 * out[1:-1, 2] + out[:-2, 2]) * fps**2
+    np.testing.assert_allclose(d2[15:25], -GRAVITY, atol=1e-9)  # frames 16 .. 25, edges included
