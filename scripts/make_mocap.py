@@ -20,13 +20,14 @@ inspection); the exit code is then 1; 2 if a source is missing. Shared BVH files
 
     python scripts/make_mocap.py --keep-failed    # outside the main checkout: --src /work/shared/mocap/cmu
 
-which exits 1: run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside
-the support) and ``joint_speed`` (2.14 x the limit) and is **kept on purpose**, so that its tasks
-(``T1-RunCircleCMU-*``) still exist. The other six, retargeted with the stance balance, pass every
-gate; their ZMP margins: backstep_cmu +18.5 mm, sidestep_cmu +15.6, jump_cmu +13.6, kick_cmu +13.3,
-walk_cmu +9.8, walk_to_squat_cmu +7.8. docs/MOTIONS.md ("Gates of the mocap clips") says how each
-was measured and why run_circle_cmu fails. Without ``--keep-failed`` the six are written and
-run_circle_cmu's file is removed.
+which exits 1: three clips fail and are **kept on purpose**, so that their tasks still exist:
+run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside the support),
+``vertical_force`` (-2.37 weight; limit -0.05) and ``joint_speed`` (2.14 x the limit); kick_cmu
+(-2.26 weight, its landing and take-off) and walk_to_squat_cmu (-2.57) fail ``vertical_force``
+only. The other four pass every gate: backstep_cmu, sidestep_cmu, jump_cmu and walk_cmu, balanced
+with the pushing CoM height (``PUSH``). docs/MOTIONS.md ("Gates of the mocap clips") says how each
+was measured and why the three fail. Without ``--keep-failed`` the four are written and the three
+files are removed.
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ FPS = 50.0
 # Clips retargeted with the stance balance step (retarget_bvh(balance=True)); run_circle_cmu is made
 # without it (docs/MOTIONS.md, "Gates of the mocap clips": measured per clip, with and without).
 BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
+# Balanced clips whose CoM height is lowered where the floor would pull (retarget_bvh(push=True),
+# retarget_force.py); kick_cmu and walk_to_squat_cmu without it: with it they fail zmp
+# (-30 mm / +2.2 mm), without it vertical_force only (docs/MOTIONS.md, "Gates of the mocap clips").
+PUSH = {"backstep_cmu", "jump_cmu", "sidestep_cmu", "walk_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.
 NO_SPEED_LIMIT = {"run_circle_cmu"}
@@ -65,7 +70,8 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     path = bvh_file(src, shared)
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale,
-                           balance=src.name in BALANCE, speed_limit=src.name not in NO_SPEED_LIMIT)
+                           balance=src.name in BALANCE, speed_limit=src.name not in NO_SPEED_LIMIT,
+                           push=src.name in PUSH)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
     first, last = clip.meta["bvh_frames"]
