@@ -22,11 +22,14 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str]]]:
-    """``(steps survived, the terminations that fired first)`` per start phase; ``act(obs) ->
-    actions``. The env runs with its terminations switched off (no env is reset mid-probe); they
+def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str], float | None]]:
+    """``(steps survived, the terminations that fired first, travel ratio)`` per start phase;
+    ``act(obs) -> actions``; the travel ratio (:func:`~hybridmimic_rl.eval.travel.travel_ratio_np`)
+    is the anchor's along the reference's up to that end (None: the reference moved < 0.1 m).
+    The env runs with its terminations switched off (no env is reset mid-probe); they
     are evaluated after every step, and an env's first firing step is its episode's end."""
     from hybridmimic_rl.eval.per_clip import SpreadStarts
+    from hybridmimic_rl.eval.travel import travel_ratio_np
 
     N, tc = env.num_envs, env.cfg.terminations
     tc.enabled = False
@@ -36,13 +39,19 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
     if not bool(dones.all()):
         raise RuntimeError("probe: the forcing step did not reset every env to its start phase")
     out: list[tuple[int, list[str]] | None] = [None] * N
+    xy = [env.sim.body_pos_w[:, 0, :2].clone(), env.ref.body_pos_w[:, 0, :2].clone()]
+    start, last = [x.clone() for x in xy], [x.clone() for x in xy]
     for k in range(steps):
         with torch.inference_mode():
             a = act(obs)
         obs, _, _, extras = env.step(a)
-        for i in torch.nonzero(extras["time_outs"].bool()).flatten().tolist():
+        ended = extras["time_outs"].bool()
+        for i in torch.nonzero(ended).flatten().tolist():
             if out[i] is None:  # reached the clip's end (the env is reset now)
                 out[i] = (k + 1, ["time_out"])
+        live = torch.tensor([o is None for o in out]) & ~ended
+        for j, now in enumerate((env.sim.body_pos_w[:, 0, :2], env.ref.body_pos_w[:, 0, :2])):
+            last[j] = torch.where(live[:, None], now, last[j])
         tc.enabled = True
         terms = env.termination_terms()
         tc.enabled = False
@@ -50,7 +59,9 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
             fired = [name for name, v in terms.items() if bool(v[i])]
             if out[i] is None and fired:
                 out[i] = (k + 1, fired)
-    return [o if o is not None else (steps, []) for o in out]
+    ends = [torch.stack([s, e], dim=1).double().numpy() for s, e in zip(start, last, strict=True)]
+    ratios = [travel_ratio_np(ends[0][i], ends[1][i]) for i in range(N)]
+    return [(*(o if o is not None else (steps, [])), r) for o, r in zip(out, ratios, strict=True)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +89,15 @@ def main(argv: list[str] | None = None) -> int:
         cfg.events.enabled, cfg.observations.noise, cfg.command.adaptive = False, False, False
     env = MimicEnv(cfg)
     s = env.scales
+    from hybridmimic_rl.motion.library import load_motion
+    from robots.t1 import constants as C
+
+    q = torch.as_tensor(load_motion(cfg.command.motion).joint_pos, dtype=torch.float32)
+    need = ((q - s.q_offset) / s.q_scale).abs().amax(0)  # |a| the clip needs from the default pose
+    j = int(need.argmax())
+    print(f"[probe] clip {cfg.command.motion!r}: from the default pose, q_cmd = q_ref needs |a| up to "
+          f"{float(need[j]):.1f} ({C.JOINT_NAMES[j]}; s_q {float(s.q_scale.min()):.3f}-"
+          f"{float(s.q_scale.max()):.3f} rad per unit)")  # fmt: skip
 
     def ref_pd(obs):
         act = torch.zeros(env.num_envs, env.num_actions)
@@ -90,10 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         policy, _ = load_policy(ckpt, device="cpu")
         rows[f"policy {ckpt['iter']}"] = probe(env, policy, phases, a.steps)
     for name, res in rows.items():
-        full = sum(1 for n, _ in res if n == a.steps)
+        full = sum(1 for n, _, _ in res if n == a.steps)
         print(f"[probe] {name}: {full} of {len(res)} start phases last {a.steps} steps")
-        for t, (n, why) in zip(phases, res, strict=True):
-            print(f"  phase {t:6.2f} s: {n:4d} steps {' '.join(why)}")
+        for t, (n, why, r) in zip(phases, res, strict=True):
+            travel = "" if r is None else f" | travel {r:+.2f} of the reference's"
+            print(f"  phase {t:6.2f} s: {n:4d} steps {' '.join(why)}{travel}")
     env.close()
     return 0
 
