@@ -138,7 +138,7 @@ class ActionsCfg:
     ``"reference"`` gives ``q_cmd = q_ref + s_q a``, the reference joint positions of the step's
     observation plus the scaled action, so that a zero action is the reference-PD tracker. For the
     T1, ``s_q`` is 0.014-0.06 rad per unit, and the deep poses of the Table V clips need ``|a|`` up to
-    36 from the default pose (docs/RESULTS.md, "Walk-to-kneel").
+    36 from the default pose (docs/RESULTS.md, "The legs hardly move").
     """
 
     joint_pos_scale: tuple[float, ...] = tuple(float(s) for s in C.ACTION_SCALE_BEYONDMIMIC)
