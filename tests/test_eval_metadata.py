@@ -47,7 +47,7 @@ def hybrid_ckpt(tiny_checkpoint) -> dict:
     return load_checkpoint(tiny_checkpoint)
 
 
-# (variant, action keys beyond output_name/dim/layout/clip/joint_pos_scale, controller keys or None)
+# (variant, action keys beyond ACTION_BASE, controller keys beyond CONTROLLER_BASE or None)
 EXPECTED = [
     ("beyondmimic", set(), None),
     ("hybrid", {"u_ref_scale", "w_scale", "w_offset", "xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame"},
@@ -57,7 +57,7 @@ EXPECTED = [
     ("hybrid_fcs_rtc", {"xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame"},
      {"fcs_w_contact", "fcs_w_swing", "fcs_contact_height", "fcs_contact_speed"}),
 ]  # fmt: skip
-ACTION_BASE = {"output_name", "dim", "layout", "clip", "joint_pos_scale"}
+ACTION_BASE = {"output_name", "dim", "layout", "clip", "joint_pos_scale", "joint_pos_base"}
 CONTROLLER_BASE = {"K_vel_lin", "K_vel_ang", "K_lin", "K_ang", "tau_limit", "use_rtc", "fcs"}
 
 
