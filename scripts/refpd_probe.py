@@ -73,8 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=50, help="policy steps per episode (default 50)")
     a = p.parse_args(argv)
     import tasks
+    from hybridmimic_rl.envs.actions import action_slices
     from hybridmimic_rl.envs.mimic_env import MimicEnv
-    from hybridmimic_rl.eval.track import eval_env_cfg
+    from hybridmimic_rl.eval.track import eval_env_cfg, set_eval_conditions
     from hybridmimic_rl.rl.policy import load_policy
 
     t0, t1, dt = (float(x) for x in a.phases.split(":"))
@@ -85,8 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         ckpt = None
         cfg, _ = tasks.get_cfgs(a.task)
-        cfg.num_envs, cfg.device, cfg.backend, cfg.cuda_graph = len(phases), "cpu", "mjc", False
-        cfg.events.enabled, cfg.observations.noise, cfg.command.adaptive = False, False, False
+        set_eval_conditions(cfg, len(phases), "cpu", "mjc")
     env = MimicEnv(cfg)
     s = env.scales
     from hybridmimic_rl.motion.library import load_motion
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     def ref_pd(obs):
         act = torch.zeros(env.num_envs, env.num_actions)
         base = env.ref.joint_pos if s.q_from_reference else s.q_offset
-        act[:, :23] = (env.ref.joint_pos - base) / s.q_scale
+        act[:, action_slices(env.variant)["q_cmd"]] = (env.ref.joint_pos - base) / s.q_scale
         return act
 
     rows = {"reference-PD": probe(env, ref_pd, phases, a.steps)}

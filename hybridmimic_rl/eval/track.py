@@ -98,6 +98,18 @@ def spread_phases(duration: float, n: int) -> list[float]:
     return [i * duration / n for i in range(n)]
 
 
+def set_eval_conditions(env_cfg, episodes: int, device: str, backend: str) -> None:
+    """An env config for evaluation, in place: ``episodes`` envs on ``device`` / ``backend``, eager,
+    randomisation, observation noise and adaptive / fixed start sampling off, terminations on."""
+    env_cfg.num_envs, env_cfg.device, env_cfg.backend = episodes, device, backend
+    env_cfg.cuda_graph = False
+    env_cfg.events.enabled = False
+    env_cfg.observations.noise = False
+    env_cfg.command.adaptive = False
+    env_cfg.command.fixed_start_phase = None
+    env_cfg.terminations.enabled = True
+
+
 def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides: list[str]):
     """The checkpoint's task config as trained, terminations on, randomisation off, ``overrides``
     (``key=value`` on MimicEnvCfg fields, e.g. ``terminations.anchor_height.params.threshold=0.1``)
@@ -114,13 +126,7 @@ def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides
         raise TrackError(f"checkpoint task {infos['task_id']!r} is not a known task: {e}") from e
     fields = tuple(f.name for f in dataclasses.fields(env_cfg) if f.name not in MACHINE_FIELDS)
     restore_fields(env_cfg, infos["env_cfg"], fields)
-    env_cfg.num_envs, env_cfg.device, env_cfg.backend = episodes, device, backend
-    env_cfg.cuda_graph = False
-    env_cfg.events.enabled = False
-    env_cfg.observations.noise = False
-    env_cfg.command.adaptive = False
-    env_cfg.command.fixed_start_phase = None
-    env_cfg.terminations.enabled = True
+    set_eval_conditions(env_cfg, episodes, device, backend)
     try:
         for key, text in parse_kv_args(overrides).items():
             set_by_path(env_cfg, key, text, f"--env {key}")
