@@ -4,10 +4,14 @@ Two actors on the task's env (MuJoCo C on the CPU, randomisation and observation
 terminations evaluated every step): the *reference-PD* tracker (``q_cmd = q_ref`` of each
 step's observation, the other actions 0: the open-loop reference, whether the start states and
 the clip are feasible for the PD alone) and, with ``--checkpoint``, the trained policy (its
-deterministic action). Prints, per start phase, the steps each survived (of ``--steps``) and the
-terminations that fired first.
+deterministic action). For a hybrid variant, ``--xdot reference`` makes the reference-PD tracker's
+``xdot_cmd`` the reference trunk's velocity (linear and angular, world) instead of 0: whether a
+zero centroidal velocity command (eq. 10, ``xddot_cmd = K_vel (xdot_cmd - xdot)``) holds the
+robot back from the reference's travel. Prints, per start phase, the steps each survived (of
+``--steps``), the terminations that fired first and the travel along the reference.
 
     python scripts/refpd_probe.py --task T1-WalkToKneel-BeyondMimic --phases 7.0:10.0:0.15 --steps 25
+    python scripts/refpd_probe.py --task T1-WalkToKneel-Hybrid --phases 0:1:1 --steps 499 --xdot reference
     python scripts/refpd_probe.py --checkpoint runs/wtk_bm/model_326.pt --phases 7.0:10.0:0.15 --steps 25
 """
 
@@ -64,6 +68,27 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
     return [(*(o if o is not None else (steps, [])), r) for o, r in zip(out, ratios, strict=True)]
 
 
+def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
+    """The raw action of the reference-PD tracker at the env's current step: ``q_cmd = q_ref`` (of
+    the step's observation, under either action base), ``u_ref`` and ``w`` actions 0, and
+    ``xdot_cmd`` 0 or, with ``xdot="reference"``, the reference trunk's world velocity (linear,
+    angular) expressed in the base heading frame that ``process_actions`` rotates it from."""
+    from hybridmimic_rl.envs.actions import action_slices
+    from hybridmimic_rl.math.quat import quat_apply_inverse, yaw_quat
+
+    s, sl = env.scales, action_slices(env.variant)
+    act = torch.zeros(env.num_envs, env.num_actions)
+    base = env.ref.joint_pos if s.q_from_reference else s.q_offset
+    act[:, sl["q_cmd"]] = (env.ref.joint_pos - base) / s.q_scale
+    if xdot == "reference":
+        yaw = yaw_quat(env.sim.body_quat_w[:, 0])
+        v = [quat_apply_inverse(yaw, x[:, 0]) for x in (env.ref.body_lin_vel_w, env.ref.body_ang_vel_w)]
+        act[:, sl["xdot_cmd"]] = torch.cat(v, -1) / s.xdot_scale
+    elif xdot != "zero":
+        raise ValueError(f"xdot={xdot!r}: 'zero' or 'reference'")
+    return act
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     g = p.add_mutually_exclusive_group(required=True)
@@ -71,6 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--checkpoint", help="a policy checkpoint: its task, reference-PD and the policy")
     p.add_argument("--phases", default="0:10:0.5", help="start:stop:step (s)")
     p.add_argument("--steps", type=int, default=50, help="policy steps per episode (default 50)")
+    p.add_argument("--xdot", choices=("zero", "reference"), default="zero",
+                   help="hybrid variants: the reference-PD tracker's xdot_cmd (default zero)")  # fmt: skip
     a = p.parse_args(argv)
     import tasks
     from hybridmimic_rl.envs.actions import action_slices
@@ -100,12 +127,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{float(s.q_scale.max()):.3f} rad per unit)")  # fmt: skip
 
     def ref_pd(obs):
-        act = torch.zeros(env.num_envs, env.num_actions)
-        base = env.ref.joint_pos if s.q_from_reference else s.q_offset
-        act[:, action_slices(env.variant)["q_cmd"]] = (env.ref.joint_pos - base) / s.q_scale
-        return act
+        return reference_pd_action(env, a.xdot)
 
-    rows = {"reference-PD": probe(env, ref_pd, phases, a.steps)}
+    if a.xdot == "reference" and "xdot_cmd" not in action_slices(env.variant):
+        p.error(f"--xdot reference: variant {env.variant!r} has no xdot_cmd action")
+    rows = {f"reference-PD (xdot_cmd {a.xdot})": probe(env, ref_pd, phases, a.steps)}
     if ckpt is not None:
         policy, _ = load_policy(ckpt, device="cpu")
         rows[f"policy {ckpt['iter']}"] = probe(env, policy, phases, a.steps)

@@ -89,6 +89,9 @@ CASES: list[tuple[str, Builder, str]] = [
     ("train-resume-other-obs-layout", train(resume=good_ckpt, env__observations__history="2"),
      "does not fit this actor network (other observation layout or network)"),
     ("train-resume-weights-not-metadata", train(resume=mismatched_ckpt), META),
+    ("train-resume-other-action-base", train(resume=good_ckpt, env__actions__joint_pos_base="default"),
+     "trained with env.actions.joint_pos_base=reference, this run's config has default; pass "
+     "env.actions.joint_pos_base=reference to resume it"),
     ("train-device-gpu", train(device="gpu"), "device='gpu': expected 'cpu', 'cuda' or 'cuda:<index>'"),
     ("train-device-cuda-without-cuda", train(device="cuda"), "device='cuda': torch sees no CUDA device"),
     # item 2

@@ -60,8 +60,10 @@ def test_deploy_obs_and_action_match_the_env(bundle):
     a = torch.randn(1, env.num_actions, generator=torch.Generator().manual_seed(0))
     quat = torch.tensor([[0.9238795, 0.0, 0.0, 0.3826834]])  # 45 deg heading
     contact = torch.tensor([[1.0, 0.0]])
-    want = process_actions(a, "hybrid", env.scales, quat, contact, (1.0, 0.0))
-    got = decode_action(meta, a[0].double().numpy(), quat[0].double().numpy(), contact[0].double().numpy())
+    q_ref = env.ref.joint_pos[:1]  # the observation's reference joints: the base of q_cmd
+    want = process_actions(a, "hybrid", env.scales, quat, contact, (1.0, 0.0), q_ref)
+    got = decode_action(meta, a[0].double().numpy(), quat[0].double().numpy(), contact[0].double().numpy(),
+                        ref["joint_pos"])  # fmt: skip
     for k in ("q_cmd", "u_ref", "w", "xdot_cmd"):
         np.testing.assert_allclose(got[k], want[k][0].double().numpy(), atol=1e-5, err_msg=k)
 

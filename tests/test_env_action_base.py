@@ -1,10 +1,12 @@
-"""The opt-in base of the joint-position action (``ActionsCfg.joint_pos_base``): ``"default"``
-gives BeyondMimic's ``q_cmd = q_default + s_q a``; ``"reference"`` gives ``q_cmd = q_ref + s_q a``
-with the reference joints of the observation's step. Checked by hand-made values, on the env's
-commanded targets, and in the deploy loop's decoding and the export metadata."""
+"""The base of the joint-position action (``ActionsCfg.joint_pos_base``): ``"reference"`` (the
+default) gives ``q_cmd = q_ref + s_q a`` with the reference joints of the observation's step;
+``"default"`` gives BeyondMimic's ``q_cmd = q_default + s_q a``. Checked by hand-made values, on the
+env's commanded targets, in the deploy loop's decoding and the export metadata, and on checkpoints
+written before the field existed (trained with the default pose: restored so)."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -66,11 +68,12 @@ def test_env_commands_the_observed_reference_at_a_zero_action(variant):
     env.step(torch.zeros(2, env.num_actions))
     torch.testing.assert_close(env.controller.cmd.q_cmd, observed)
     assert not torch.allclose(env.ref.joint_pos, observed)  # the reference moved during the step
-    base = make_env(clip, variant=variant, num_envs=2)
+    base = make_env(clip, variant=variant, num_envs=2, actions__joint_pos_base="default")
     base.step(torch.zeros(2, base.num_actions))
     want = torch.tensor(C.DEFAULT_JOINT_POS, dtype=torch.float32).expand(2, n)
     torch.testing.assert_close(base.controller.cmd.q_cmd, want)
     assert env.layout()["actions"]["q_cmd"]["base"] == "reference"
+    assert MimicEnvCfg().actions.joint_pos_base == "reference"  # the default, every variant
 
 
 def test_deploy_decoding_follows_the_metadata_base():
@@ -98,3 +101,26 @@ def test_deploy_decoding_follows_the_metadata_base():
         decode_action(meta, a[0].numpy(), yaw(0.7)[0].numpy(), contact[0].numpy(), q_ref[0].numpy())
     # a checkpoint from before the option has no joint_pos_base: BeyondMimic's default base
     assert _action_meta({}, layout)["joint_pos_base"] == "default"
+
+
+def test_a_checkpoint_from_before_the_field_restores_the_default_base(tiny_checkpoint):
+    """A checkpoint whose env config has no ``actions.joint_pos_base`` (written before the field
+    existed, trained from the default pose) plays, evaluates and exports with ``"default"``; one that
+    has it keeps its own."""
+    from hybridmimic_rl.eval.track import eval_env_cfg
+    from hybridmimic_rl.rl.checkpoint import load_checkpoint
+    from hybridmimic_rl.rl.export import deploy_metadata
+    from hybridmimic_rl.rl.policy import policy_env_cfg, stored_env_cfg
+
+    ckpt = load_checkpoint(tiny_checkpoint)
+    assert ckpt["infos"]["env_cfg"]["actions"]["joint_pos_base"] == "reference"
+    assert policy_env_cfg(ckpt)[1].actions.joint_pos_base == "reference"
+    assert eval_env_cfg(ckpt, 2, "cpu", "mjc", []).actions.joint_pos_base == "reference"
+    old = copy.deepcopy(ckpt)
+    del old["infos"]["env_cfg"]["actions"]["joint_pos_base"]
+    assert stored_env_cfg(old["infos"])["actions"]["joint_pos_base"] == "default"
+    assert "joint_pos_base" not in old["infos"]["env_cfg"]["actions"]  # a copy: the checkpoint as read
+    assert policy_env_cfg(old)[1].actions.joint_pos_base == "default"
+    assert eval_env_cfg(old, 2, "cpu", "mjc", []).actions.joint_pos_base == "default"
+    assert deploy_metadata(old)["action"]["joint_pos_base"] == "default"
+    assert deploy_metadata(ckpt)["action"]["joint_pos_base"] == "reference"

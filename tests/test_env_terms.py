@@ -313,9 +313,10 @@ def test_action_layout_and_processing(variant, dim):
     s = A.ActionScales.from_cfg(cfg, torch.device("cpu"))
     a = torch.ones(2, dim)
     contact = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
-    out = A.process_actions(a, variant, s, torch.stack([zquat(math.pi / 2)] * 2), contact, (1.0, 0.0))
+    q_ref = torch.linspace(-0.5, 0.5, n).expand(2, n)  # the base of q_cmd (joint_pos_base default)
+    out = A.process_actions(a, variant, s, torch.stack([zquat(math.pi / 2)] * 2), contact, (1.0, 0.0), q_ref)
     np.testing.assert_allclose(
-        out["q_cmd"][0].numpy(), C.DEFAULT_JOINT_POS + C.ACTION_SCALE_BEYONDMIMIC, rtol=1e-6
+        out["q_cmd"][0].numpy(), q_ref[0].numpy() + C.ACTION_SCALE_BEYONDMIMIC, rtol=1e-6, atol=1e-7
     )
     if variant == "beyondmimic":
         assert set(out) == {"q_cmd"}

@@ -15,9 +15,9 @@ hybrid_fcs_rtc     ``q_cmd | xdot_cmd`` (no reference-torque cost, so     23+6
 
 Scales (``ActionsCfg``; ours, the paper gives none):
 
-* ``q_cmd = q0 + s_q a`` with BeyondMimic's ``s_q = 0.25 tau_limit / K_P,BM`` for every variant
-  (opt-in ``ActionsCfg.joint_pos_base="reference"``: ``q_cmd = q_ref + s_q a``, the step's
-  reference joint positions as the base),
+* ``q_cmd = q_ref + s_q a`` with BeyondMimic's ``s_q = 0.25 tau_limit / K_P,BM`` for every variant,
+  ``q_ref`` the reference joint positions of the step's observation (``ActionsCfg.joint_pos_base``
+  ``"reference"``, the default; ``"default"``: BeyondMimic's ``q_cmd = q0 + s_q a``),
 * ``u_ref = s_u tau_limit a`` (``s_u = 0.2``: a unit action asks for 20 % of the torque limit),
 * ``w = s_w a + w0`` (``s_w = 1, w0 = 0``: ``sigmoid(w) = 0.5`` at a zero action),
 * ``xdot_cmd`` = ``[0.5 a_lin m/s; 0.5 a_ang rad/s]`` in the base *heading* frame (yaw only), rotated

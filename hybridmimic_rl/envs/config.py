@@ -130,19 +130,23 @@ class ObservationsCfg:
 class ActionsCfg:
     """Action layout and scales (ours, documented in ``actions.py``).
 
-    ``q_cmd = q_default + s_q a``; ``u_ref = s_u tau_limit a``; ``w = s_w a + w0``;
+    ``q_cmd = q_base + s_q a``; ``u_ref = s_u tau_limit a``; ``w = s_w a + w0``;
     ``xdot_cmd = [s_x_lin a_lin; s_x_ang a_ang]`` in the heading (yaw) frame of the base,
     rotated to the world before eq. 10. ``s_q`` defaults to BeyondMimic's per-joint scale.
 
-    ``joint_pos_base`` (opt-in, not BeyondMimic's): ``"default"`` gives the line above;
-    ``"reference"`` gives ``q_cmd = q_ref + s_q a``, the reference joint positions of the step's
-    observation plus the scaled action, so that a zero action is the reference-PD tracker. For the
-    T1, ``s_q`` is 0.014-0.06 rad per unit, and the deep poses of the Table V clips need ``|a|`` up to
-    36 from the default pose (docs/RESULTS.md, "The legs hardly move").
+    ``joint_pos_base``: ``"reference"`` (the default, every variant) gives ``q_cmd = q_ref + s_q a``,
+    the reference joint positions of the step's observation plus the scaled action, so that a zero
+    action is the reference-PD tracker and the policy's PD targets correct the residual error (the
+    paper's Sec. I: "joint-level PD targets for residual error correction"); ``"default"`` gives
+    BeyondMimic's ``q_cmd = q_default + s_q a``. For the T1, ``s_q`` is 0.014-0.06 rad per unit and
+    the deep poses of the Table V clips need ``|a|`` up to 36 from the default pose: with the
+    default base, trained legs moved through 4-45 % of the reference's range, with the reference
+    base 95-103 % (docs/RESULTS.md, "The legs hardly move"). Checkpoints written before this field
+    existed were trained with ``"default"`` and are restored so (``rl.policy.LEGACY_ENV_FIELDS``).
     """
 
     joint_pos_scale: tuple[float, ...] = tuple(float(s) for s in C.ACTION_SCALE_BEYONDMIMIC)
-    joint_pos_base: str = "default"  # "default" (BeyondMimic) or "reference" (q_ref + s_q a)
+    joint_pos_base: str = "reference"  # "reference" (q_ref + s_q a) or "default" (BeyondMimic)
     u_ref_scale: float = 0.2
     w_scale: float = 1.0
     w_offset: float = 0.0

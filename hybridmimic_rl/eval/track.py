@@ -117,7 +117,7 @@ def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides
     import tasks
     from hybridmimic_rl.rl.checkpoint import base_task
     from hybridmimic_rl.rl.overrides import OverrideError, parse_kv_args, set_by_path
-    from hybridmimic_rl.rl.policy import restore_fields
+    from hybridmimic_rl.rl.policy import restore_fields, stored_env_cfg
 
     infos = ckpt["infos"]
     try:
@@ -125,7 +125,7 @@ def eval_env_cfg(ckpt: dict, episodes: int, device: str, backend: str, overrides
     except KeyError as e:
         raise TrackError(f"checkpoint task {infos['task_id']!r} is not a known task: {e}") from e
     fields = tuple(f.name for f in dataclasses.fields(env_cfg) if f.name not in MACHINE_FIELDS)
-    restore_fields(env_cfg, infos["env_cfg"], fields)
+    restore_fields(env_cfg, stored_env_cfg(infos), fields)
     set_eval_conditions(env_cfg, episodes, device, backend)
     try:
         for key, text in parse_kv_args(overrides).items():

@@ -11,6 +11,7 @@ policy's inputs and outputs taken from the checkpoint (:data:`RESTORED_FIELDS`,
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,24 @@ from tensordict import TensorDict
 from hybridmimic_rl.rl.checkpoint import CheckpointError, base_task, check_compatible, load_checkpoint
 
 RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt")
+
+# Fields a checkpoint's env config may lack because it was written before they existed, with the
+# value the run was trained with: runs before ``ActionsCfg.joint_pos_base`` (2026-12-25) commanded
+# q_cmd from the default pose, which is no longer the field's default.
+LEGACY_ENV_FIELDS: dict[tuple[str, ...], Any] = {("actions", "joint_pos_base"): "default"}
+
+
+def stored_env_cfg(infos: dict) -> dict:
+    """A checkpoint's JSON env config (``infos["env_cfg"]``) with every field of
+    :data:`LEGACY_ENV_FIELDS` it lacks set to the value it was trained with (a copy; the checkpoint
+    is not changed)."""
+    plain = copy.deepcopy(infos["env_cfg"])
+    for path, value in LEGACY_ENV_FIELDS.items():
+        node = plain
+        for key in path[:-1]:
+            node = node.setdefault(key, {})
+        node.setdefault(path[-1], value)
+    return plain
 
 
 def restore_fields(cfg: Any, plain: dict, fields: tuple[str, ...]) -> None:
@@ -65,7 +84,7 @@ def policy_env_cfg(
         )
         raise CheckpointError(f"checkpoint task {infos['task_id']!r}: {e}{hint}") from None
     check_compatible(ckpt, task, env_cfg.variant, path)
-    plain = infos["env_cfg"]
+    plain = stored_env_cfg(infos)
     restore_fields(env_cfg, plain, RESTORED_FIELDS)
     env_cfg.observations.history = int(
         plain.get("observations", {}).get("history", env_cfg.observations.history)

@@ -60,11 +60,25 @@ def check_clip(motion: str, key: str = "env.command.motion") -> None:
         raise InputError(f"{key}: {text}" if str(motion) in text else f"{key}={motion}: {text}") from None
 
 
-def check_resume(path: str, task: str, variant: str, agent_cfg: dict) -> None:
+def check_resume(
+    path: str, task: str, variant: str, agent_cfg: dict, env_cfg: dict | None = None
+) -> None:
     """``resume=`` names a readable checkpoint of this task and variant whose network sizes are
-    those of the run's config (the full shape check runs again in ``HybridRunner.load``)."""
+    those of the run's config (the full shape check runs again in ``HybridRunner.load``) and, given
+    the run's plain ``env_cfg``, whose action base (``actions.joint_pos_base``, what a zero q_cmd
+    action commands) is the run's: the same weights under another base command other targets."""
+    from hybridmimic_rl.rl.policy import stored_env_cfg
+
     ckpt = load_checkpoint(path)
     check_compatible(ckpt, task, variant, path)
+    if env_cfg is not None:
+        had = stored_env_cfg(ckpt["infos"])["actions"]["joint_pos_base"]
+        now = env_cfg.get("actions", {}).get("joint_pos_base")
+        if now is not None and had != now:
+            raise InputError(
+                f"resume={path}: the checkpoint was trained with env.actions.joint_pos_base={had}, "
+                f"this run's config has {now}; pass env.actions.joint_pos_base={had} to resume it"
+            )
     stored = ckpt["infos"]["agent_cfg"]
     for net in ("actor", "critic"):
         a = (stored.get(net) or {}).get("hidden_dims")

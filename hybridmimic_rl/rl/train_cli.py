@@ -233,7 +233,7 @@ def run_training(setup: TrainSetup, log_dir: str | Path | None = None):
     train_cfg = runner_dict(setup.agent_cfg)
     env_plain = to_plain(env_cfg)
     if opts.resume:  # fail on an incompatible checkpoint before building the env
-        check_resume(opts.resume, opts.task, variant, train_cfg)
+        check_resume(opts.resume, opts.task, variant, train_cfg, env_plain)
     if log_dir is None and info.is_main:
         log_dir = make_log_dir(setup)
     if not info.is_main:
