@@ -20,14 +20,15 @@ inspection); the exit code is then 1; 2 if a source is missing. Shared BVH files
 
     python scripts/make_mocap.py --keep-failed    # outside the main checkout: --src /work/shared/mocap/cmu
 
-which exits 1: three clips fail and are **kept on purpose**, so that their tasks still exist:
+which exits 1: two clips fail and are **kept on purpose**, so that their tasks still exist:
 run_circle_cmu fails the library report's ``zmp`` gate (-744 mm; limit 5 mm inside the support),
-``vertical_force`` (-2.37 weight; limit -0.05) and ``joint_speed`` (2.14 x the limit); kick_cmu
-(-2.26 weight, its landing and take-off) and walk_to_squat_cmu (-2.57) fail ``vertical_force``
-only. The other four pass every gate: backstep_cmu, sidestep_cmu, jump_cmu and walk_cmu, balanced
-with the pushing CoM height (``PUSH``). docs/MOTIONS.md ("Gates of the mocap clips") says how each
-was measured and why the three fail. Without ``--keep-failed`` the four are written and the three
-files are removed.
+``vertical_force`` (-2.37 weight; limit -0.05) and ``joint_speed`` (2.14 x the limit);
+walk_to_squat_cmu (-2.57) fails ``vertical_force`` only. The other five pass every gate:
+backstep_cmu, sidestep_cmu, jump_cmu and walk_cmu, balanced with the pushing CoM height (``PUSH``),
+and kick_cmu, balanced, with the last edit that makes the floor push (``FLOOR_PUSH``,
+:mod:`hybridmimic_rl.motion.retarget_vertical`; before it: -2.26 weight at its push-off and landing).
+docs/MOTIONS.md ("Gates of the mocap clips") says how each was measured and why the two fail. Without
+``--keep-failed`` the five are written and the two files are removed.
 """
 
 from __future__ import annotations
@@ -52,12 +53,16 @@ FPS = 50.0
 # without it (docs/MOTIONS.md, "Gates of the mocap clips": measured per clip, with and without).
 BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
 # Balanced clips whose CoM height is lowered where the floor would pull (retarget_bvh(push=True),
-# retarget_force.py); kick_cmu and walk_to_squat_cmu without it: with it they fail zmp
+# retarget_force.py); kick_cmu and walk_to_squat_cmu without it: with it they failed zmp
 # (-30 mm / +2.2 mm), without it vertical_force only (docs/MOTIONS.md, "Gates of the mocap clips").
 PUSH = {"backstep_cmu", "jump_cmu", "sidestep_cmu", "walk_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.
 NO_SPEED_LIMIT = {"run_circle_cmu"}
+# Clips whose finished CoM height is changed as little as makes the floor push (retarget_bvh(floor_push=
+# True), retarget_vertical.py): kick_cmu; walk_to_squat_cmu with it still fails vertical_force, zmp
+# and glitch (its IK at the joint-speed bound; docs/MOTIONS.md, "Gates of the mocap clips").
+FLOOR_PUSH = {"kick_cmu"}
 
 
 def bvh_file(src: MocapSource, shared: Path) -> Path:
@@ -71,7 +76,7 @@ def make_one(src: MocapSource, shared: Path, out_dir: Path, keep_failed: bool = 
     t0 = time.perf_counter()
     clip, _ = retarget_bvh(path, fps=FPS, start=src.start, end=src.end, time_scale=src.time_scale,
                            balance=src.name in BALANCE, speed_limit=src.name not in NO_SPEED_LIMIT,
-                           push=src.name in PUSH)
+                           push=src.name in PUSH, floor_push=src.name in FLOOR_PUSH)
     dt = time.perf_counter() - t0
     where = src.fetch() + (f" (excerpt: data/mocap/cmu/{src.bvh})" if src.in_repo else "")
     first, last = clip.meta["bvh_frames"]

@@ -26,7 +26,11 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
    change that puts the ZMP inside the pinned feet's support, the pelvis shifted by the CoM change
    and the legs solved again, the pass the gates judge best kept (:mod:`.retarget_balance`);
 7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
-8. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
+8. **the floor only pushes** (``floor_push``, opt-in; ``scripts/make_mocap.py`` turns it on for
+   kick_cmu): the least CoM height change that keeps the vertical contact force above
+   ``FORCE_MIN`` of the weight off the flights, with the least CoM xy change that keeps the ZMP
+   inside the support at that height, and the IK again (:mod:`.retarget_vertical`);
+9. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
 """
 
@@ -45,11 +49,12 @@ from .resample import check_rate
 from .retarget_balance import balance_stance, blend_flight_com
 from .retarget_checks import check_skeleton, check_source_rate, check_trim
 from .retarget_contacts import contact_schedule, flight_frames, human_flights
-from .retarget_flight import make_flights_ballistic
+from .retarget_flight import make_flights_ballistic, shifted_targets
 from .retarget_keypoints import BVH_TO_M, HUMAN, frame_window, human_keypoints, raw_keypoints, repair_glitches
 from .retarget_solve import ground_align, solve, speed_step, spike_frames
 from .retarget_targets import build_targets, leg_scale, t1_dims
 from .retarget_timing import check_time_scale, time_factor_for
+from .retarget_vertical import push_com_height
 
 __all__ = ["BVH_TO_M", "HUMAN", "human_keypoints", "leg_scale", "retarget_bvh", "t1_dims"]
 
@@ -73,6 +78,7 @@ def retarget_bvh(
     speed_limit: bool = True,
     balance_method: str = "least_shift",
     push: bool = True,
+    floor_push: bool = False,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
@@ -80,7 +86,9 @@ def retarget_bvh(
     clip; ``time_scale``: ``auto`` | ``froude`` | ``none`` (:func:`time_factor_for`). Bad input
     (rate, skeleton, window, pose) raises :class:`~.retarget_checks.RetargetInputError` before
     the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default);
-    ``push``: with it, the CoM height lowered where the floor would pull (:mod:`.retarget_force`).
+    ``push``: with it, the CoM height lowered where the floor would pull (:mod:`.retarget_force`);
+    ``floor_push``: the finished clip's CoM height changed as little as makes the floor push
+    (:mod:`.retarget_vertical`; off by default).
     """
     from robots.t1.constants import JOINT_NAMES
 
@@ -118,6 +126,10 @@ def retarget_bvh(
         shift = qpos[:, :3] - q0[:, :3]
         com = blend_flight_com(com, kinematics(qpos).com, flight)
     qpos, delta = make_flights_ballistic(qpos, tg, flight, fps, solve_, com=com)
+    lift = np.zeros(T)
+    if floor_push:  # the targets of the last IK pass: the flight edit's, if it ran one
+        last = shifted_targets(tg, delta, flight) if np.any(delta) else tg
+        qpos, lift = push_com_height(qpos, last, stance, flight, fps, solve_)
     spikes = spike_frames(qpos, fps)
     qpos = ground_align(qpos, stance)
     meta = {"source": motion.path, "generator": "retarget", "scale": scale, "fps": fps,
@@ -128,7 +140,8 @@ def retarget_bvh(
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
             "com_flight_correction_m": float(np.abs(delta).max()), "root_spikes": spikes,
             "balance": bool(balance), "pushing_height": bool(balance and push),
-            "speed_limit": bool(speed_limit),
+            "speed_limit": bool(speed_limit), "floor_push": bool(floor_push),
+            "floor_push_height_change_m": float(np.abs(lift).max()),
             "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
