@@ -26,10 +26,13 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str], float | None]]:
-    """``(steps survived, the terminations that fired first, travel ratio)`` per start phase;
+def probe(env, act, phases: list[float], steps: int) -> list[tuple]:
+    """``(steps survived, the terminations that fired first, travel ratio, xdot)`` per start phase;
     ``act(obs) -> actions``; the travel ratio (:func:`~hybridmimic_rl.eval.travel.travel_ratio_np`)
-    is the anchor's along the reference's up to that end (None: the reference moved < 0.1 m).
+    is the anchor's along the reference's up to that end (None: the reference moved < 0.1 m);
+    ``xdot``: for a hybrid variant, the mean over those steps of the commanded ``xdot_cmd`` and of
+    the reference trunk's velocity along the reference's horizontal travel, m/s (None: no
+    ``xdot_cmd`` or no travel).
     The env runs with its terminations switched off (no env is reset mid-probe); they
     are evaluated after every step, and an env's first firing step is its episode's end."""
     from hybridmimic_rl.eval.per_clip import SpreadStarts
@@ -45,6 +48,8 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
     out: list[tuple[int, list[str]] | None] = [None] * N
     xy = [env.sim.body_pos_w[:, 0, :2].clone(), env.ref.body_pos_w[:, 0, :2].clone()]
     start, last = [x.clone() for x in xy], [x.clone() for x in xy]
+    hybrid = env.cfg.is_hybrid
+    v_sum, n_live = torch.zeros(N, 2, 2), torch.zeros(N)  # (cmd, ref) xy velocity sums over live steps
     for k in range(steps):
         with torch.inference_mode():
             a = act(obs)
@@ -54,6 +59,10 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
             if out[i] is None:  # reached the clip's end (the env is reset now)
                 out[i] = (k + 1, ["time_out"])
         live = torch.tensor([o is None for o in out]) & ~ended
+        if hybrid:
+            v = torch.stack([env.controller.cmd.xdot_cmd[:, :2], env.ref.body_lin_vel_w[:, 0, :2]], 1)
+            v_sum += torch.where(live[:, None, None], v.cpu(), torch.zeros_like(v_sum))
+            n_live += live.float()
         for j, now in enumerate((env.sim.body_pos_w[:, 0, :2], env.ref.body_pos_w[:, 0, :2])):
             last[j] = torch.where(live[:, None], now, last[j])
         tc.enabled = True
@@ -65,14 +74,22 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple[int, list[str
                 out[i] = (k + 1, fired)
     ends = [torch.stack([s, e], dim=1).double().numpy() for s, e in zip(start, last, strict=True)]
     ratios = [travel_ratio_np(ends[0][i], ends[1][i]) for i in range(N)]
-    return [(*(o if o is not None else (steps, [])), r) for o, r in zip(out, ratios, strict=True)]
+    way = last[1] - start[1]  # the reference's horizontal travel
+    xdot: list[tuple[float, float] | None] = [None] * N
+    for i in range(N):
+        if hybrid and float(way[i].norm()) >= 0.1 and n_live[i] > 0:
+            u = way[i] / way[i].norm()
+            cmd, ref = (v_sum[i] / n_live[i]) @ u
+            xdot[i] = (float(cmd), float(ref))
+    return [(*(o if o is not None else (steps, [])), r, x) for o, r, x in zip(out, ratios, xdot, strict=True)]
 
 
 def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
     """The raw action of the reference-PD tracker at the env's current step: ``q_cmd = q_ref`` (of
     the step's observation, under either action base), ``u_ref`` and ``w`` actions 0, and
     ``xdot_cmd`` 0 or, with ``xdot="reference"``, the reference trunk's world velocity (linear,
-    angular) expressed in the base heading frame that ``process_actions`` rotates it from."""
+    angular), under either ``xdot_base`` (the action is expressed in the base heading frame that
+    ``process_actions`` rotates it from)."""
     from hybridmimic_rl.envs.actions import action_slices
     from hybridmimic_rl.math.quat import quat_apply_inverse, yaw_quat
 
@@ -80,12 +97,13 @@ def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
     act = torch.zeros(env.num_envs, env.num_actions)
     base = env.ref.joint_pos if s.q_from_reference else s.q_offset
     act[:, sl["q_cmd"]] = (env.ref.joint_pos - base) / s.q_scale
-    if xdot == "reference":
+    if xdot not in ("zero", "reference"):
+        raise ValueError(f"xdot={xdot!r}: 'zero' or 'reference'")
+    if "xdot_cmd" in sl and (xdot == "reference") != s.xdot_from_reference:  # the base is not the ask
         yaw = yaw_quat(env.sim.body_quat_w[:, 0])
         v = [quat_apply_inverse(yaw, x[:, 0]) for x in (env.ref.body_lin_vel_w, env.ref.body_ang_vel_w)]
-        act[:, sl["xdot_cmd"]] = torch.cat(v, -1) / s.xdot_scale
-    elif xdot != "zero":
-        raise ValueError(f"xdot={xdot!r}: 'zero' or 'reference'")
+        sign = 1.0 if xdot == "reference" else -1.0
+        act[:, sl["xdot_cmd"]] = sign * torch.cat(v, -1) / s.xdot_scale
     return act
 
 
@@ -136,10 +154,12 @@ def main(argv: list[str] | None = None) -> int:
         policy, _ = load_policy(ckpt, device="cpu")
         rows[f"policy {ckpt['iter']}"] = probe(env, policy, phases, a.steps)
     for name, res in rows.items():
-        full = sum(1 for n, _, _ in res if n == a.steps)
+        full = sum(1 for n, *_ in res if n == a.steps)
         print(f"[probe] {name}: {full} of {len(res)} start phases last {a.steps} steps")
-        for t, (n, why, r) in zip(phases, res, strict=True):
+        for t, (n, why, r, x) in zip(phases, res, strict=True):
             travel = "" if r is None else f" | travel {r:+.2f} of the reference's"
+            if x is not None:
+                travel += f" | xdot_cmd along it {x[0]:+.3f} m/s (reference trunk {x[1]:+.3f})"
             print(f"  phase {t:6.2f} s: {n:4d} steps {' '.join(why)}{travel}")
     env.close()
     return 0

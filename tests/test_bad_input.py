@@ -92,6 +92,9 @@ CASES: list[tuple[str, Builder, str]] = [
     ("train-resume-other-action-base", train(resume=good_ckpt, env__actions__joint_pos_base="default"),
      "trained with env.actions.joint_pos_base=reference, this run's config has default; pass "
      "env.actions.joint_pos_base=reference to resume it"),
+    ("train-resume-other-velocity-base", train(resume=good_ckpt, env__actions__xdot_base="reference"),
+     "trained with env.actions.xdot_base=zero, this run's config has reference; pass "
+     "env.actions.xdot_base=zero to resume it"),
     ("train-device-gpu", train(device="gpu"), "device='gpu': expected 'cpu', 'cuda' or 'cuda:<index>'"),
     ("train-device-cuda-without-cuda", train(device="cuda"), "device='cuda': torch sees no CUDA device"),
     # item 2

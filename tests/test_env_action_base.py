@@ -118,9 +118,62 @@ def test_a_checkpoint_from_before_the_field_restores_the_default_base(tiny_check
     assert eval_env_cfg(ckpt, 2, "cpu", "mjc", []).actions.joint_pos_base == "reference"
     old = copy.deepcopy(ckpt)
     del old["infos"]["env_cfg"]["actions"]["joint_pos_base"]
+    del old["infos"]["env_cfg"]["actions"]["xdot_base"]
     assert stored_env_cfg(old["infos"])["actions"]["joint_pos_base"] == "default"
+    assert stored_env_cfg(old["infos"])["actions"]["xdot_base"] == "zero"
     assert "joint_pos_base" not in old["infos"]["env_cfg"]["actions"]  # a copy: the checkpoint as read
     assert policy_env_cfg(old)[1].actions.joint_pos_base == "default"
     assert eval_env_cfg(old, 2, "cpu", "mjc", []).actions.joint_pos_base == "default"
     assert deploy_metadata(old)["action"]["joint_pos_base"] == "default"
     assert deploy_metadata(ckpt)["action"]["joint_pos_base"] == "reference"
+
+
+def test_xdot_reference_base_hand_made():
+    """``xdot_base="reference"`` adds the reference trunk's world ``[v; omega]`` to the heading-frame
+    command rotated to the world; ``"zero"`` ignores it; a missing one is an error."""
+    cfg = MimicEnvCfg(variant="hybrid")
+    cfg.actions.xdot_base = "reference"
+    s = A.ActionScales.from_cfg(cfg, torch.device("cpu"))
+    a = torch.zeros(1, A.action_dim("hybrid"))
+    a[0, A.action_slices("hybrid")["xdot_cmd"]] = torch.tensor([2.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    xdot_ref = torch.tensor([[0.3, -0.1, 0.05, 0.0, 0.2, -0.4]])
+    q_ref = torch.zeros(1, n)
+    out = A.process_actions(a, "hybrid", s, yaw(math.pi / 2), None, (1.0, 0.0), q_ref, xdot_ref)
+    # (1 m/s, 0, 0) heading-frame at +90 deg yaw -> (0, 1, 0) world; 0.5 rad/s about z stays on z
+    torch.testing.assert_close(out["xdot_cmd"], xdot_ref + torch.tensor([[0.0, 1.0, 0.0, 0.0, 0.0, 0.5]]),
+                               atol=1e-6, rtol=0)  # fmt: skip
+    s0 = scales("reference", "hybrid")
+    out0 = A.process_actions(a, "hybrid", s0, yaw(math.pi / 2), None, (1.0, 0.0), q_ref, xdot_ref)
+    want0 = torch.tensor([[0.0, 1.0, 0.0, 0.0, 0.0, 0.5]])
+    torch.testing.assert_close(out0["xdot_cmd"], want0, atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="xdot_ref"):
+        A.process_actions(a, "hybrid", s, yaw(0.0), None, (1.0, 0.0), q_ref)
+    cfg.actions.xdot_base = "ref"
+    with pytest.raises(ValueError, match="xdot_base.*'ref'"):
+        cfg.validate()
+
+
+def test_env_commands_the_observed_reference_velocity_at_a_zero_action():
+    """With ``xdot_base="reference"`` a zero action commands the reference trunk velocity the policy
+    observed; the deploy loop's decoding of the same action agrees."""
+    clip = short_clip(40)
+    env = make_env(clip, variant="hybrid", num_envs=2, actions__xdot_base="reference")
+    env.step(torch.zeros(2, env.num_actions))
+    observed = torch.cat([env.ref.body_lin_vel_w[:, 0], env.ref.body_ang_vel_w[:, 0]], -1)
+    assert float(observed[:, :3].norm(dim=-1).min()) > 0.01  # the clip walks: not trivially zero
+    quat = env.sim.qpos[:, 3:7].clone()
+    env.step(torch.zeros(2, env.num_actions))
+    torch.testing.assert_close(env.controller.cmd.xdot_cmd, observed)
+    act_cfg = {"xdot_base": "reference", "u_ref_scale": 0.2, "xdot_lin_scale": 0.5, "xdot_ang_scale": 0.5}
+    layout = [["q_cmd", n], ["u_ref", n], ["w", 2], ["xdot_cmd", 6]]
+    meta = {"action": _action_meta(act_cfg, layout), "default_joint_pos": C.DEFAULT_JOINT_POS.tolist(),
+            "torque_limit": C.TORQUE_LIMIT.tolist(), "controller": {}}  # fmt: skip
+    a = torch.randn(1, 54, generator=torch.Generator().manual_seed(3))
+    want = A.process_actions(a, "hybrid", env.scales, quat[:1], None, (1.0, 0.0), env.ref.joint_pos[:1],
+                             observed[:1])  # fmt: skip
+    got = decode_action(meta, a[0].double().numpy(), quat[0].double().numpy(), np.zeros(2),
+                        np.zeros(n), observed[0].double().numpy())  # fmt: skip
+    np.testing.assert_allclose(got["xdot_cmd"], want["xdot_cmd"][0].double().numpy(), atol=1e-5)
+    with pytest.raises(ValueError, match="pass the reference trunk velocity"):
+        decode_action(meta, a[0].numpy(), quat[0].numpy(), np.zeros(2), np.zeros(n))
+    assert _action_meta({}, layout)["xdot_base"] == "zero"  # the default, and every older checkpoint's

@@ -50,11 +50,12 @@ def hybrid_ckpt(tiny_checkpoint) -> dict:
 # (variant, action keys beyond ACTION_BASE, controller keys beyond CONTROLLER_BASE or None)
 EXPECTED = [
     ("beyondmimic", set(), None),
-    ("hybrid", {"u_ref_scale", "w_scale", "w_offset", "xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame"},
+    ("hybrid", {"u_ref_scale", "w_scale", "w_offset", "xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame",
+                "xdot_base"},
      {"K_tau"}),
-    ("hybrid_fcs", {"u_ref_scale", "xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame"},
+    ("hybrid_fcs", {"u_ref_scale", "xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame", "xdot_base"},
      {"K_tau", "fcs_w_contact", "fcs_w_swing", "fcs_contact_height", "fcs_contact_speed"}),
-    ("hybrid_fcs_rtc", {"xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame"},
+    ("hybrid_fcs_rtc", {"xdot_lin_scale", "xdot_ang_scale", "xdot_cmd_frame", "xdot_base"},
      {"fcs_w_contact", "fcs_w_swing", "fcs_contact_height", "fcs_contact_speed"}),
 ]  # fmt: skip
 ACTION_BASE = {"output_name", "dim", "layout", "clip", "joint_pos_scale", "joint_pos_base"}

@@ -22,7 +22,8 @@ Scales (``ActionsCfg``; ours, the paper gives none):
 * ``w = s_w a + w0`` (``s_w = 1, w0 = 0``: ``sigmoid(w) = 0.5`` at a zero action),
 * ``xdot_cmd`` = ``[0.5 a_lin m/s; 0.5 a_ang rad/s]`` in the base *heading* frame (yaw only), rotated
   to the world once per policy step (with the heading at the start of the step) before eq. 10:
-  heading-invariant actions, as in the public port.
+  heading-invariant actions, as in the public port (opt-in ``ActionsCfg.xdot_base="reference"``:
+  plus the reference trunk's world ``[v; omega]`` of the step's observation).
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ class ActionScales:
     w_offset: float
     xdot_scale: torch.Tensor  # (6,)
     q_from_reference: bool = False  # q_cmd = q_ref + s_q a (ActionsCfg.joint_pos_base "reference")
+    xdot_from_reference: bool = False  # xdot_cmd = xdot_ref + R s_x a (ActionsCfg.xdot_base "reference")
 
     @classmethod
     def from_cfg(cls, cfg: MimicEnvCfg, device: torch.device) -> ActionScales:
@@ -86,6 +88,7 @@ class ActionScales:
             w_offset=a.w_offset,
             xdot_scale=torch.tensor([a.xdot_lin_scale] * 3 + [a.xdot_ang_scale] * 3, **f),
             q_from_reference=a.joint_pos_base == "reference",
+            xdot_from_reference=a.xdot_base == "reference",
         )
 
 
@@ -116,10 +119,12 @@ def process_actions(
     ref_contact: torch.Tensor | None,
     fcs_values: tuple[float, float],
     q_ref: torch.Tensor | None = None,
+    xdot_ref: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Raw action -> ``q_cmd``, and for hybrid variants ``u_ref``, ``w``, ``xdot_cmd`` (world).
     ``q_ref (N, n)``: the reference joint positions of the step's observation, the base of ``q_cmd``
-    when ``s.q_from_reference``."""
+    when ``s.q_from_reference``; ``xdot_ref (N, 6)``: the reference trunk's world ``[v; omega]`` of
+    that step, added to ``xdot_cmd`` when ``s.xdot_from_reference``."""
     variant = get_variant(variant)
     sl = action_slices(variant)
     if s.q_from_reference:
@@ -143,4 +148,8 @@ def process_actions(
             ref_contact > 0.5, torch.full_like(ref_contact, w_c), torch.full_like(ref_contact, w_s)
         )
     out["xdot_cmd"] = heading_to_world(s.xdot_scale * a[:, sl["xdot_cmd"]], base_quat)
+    if s.xdot_from_reference:
+        if xdot_ref is None:
+            raise ValueError("xdot_base 'reference' needs the reference trunk velocity xdot_ref")
+        out["xdot_cmd"] = out["xdot_cmd"] + xdot_ref
     return out

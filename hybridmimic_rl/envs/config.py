@@ -19,6 +19,8 @@ from .variants import VARIANTS, Variant, get_variant
 
 # ActionsCfg.joint_pos_base: what a zero q_cmd action commands
 JOINT_POS_BASES = ("default", "reference")
+# ActionsCfg.xdot_base: what a zero xdot_cmd action commands
+XDOT_BASES = ("zero", "reference")
 
 # Tracked bodies of the BeyondMimic tracking rewards: trunk, waist, hips, shanks, feet,
 # shoulders, elbows, hands (T1 names of BeyondMimic's G1 body list).
@@ -143,6 +145,13 @@ class ActionsCfg:
     default base, trained legs moved through 4-45 % of the reference's range, with the reference
     base 95-103 % (docs/RESULTS.md, "The legs hardly move"). Checkpoints written before this field
     existed were trained with ``"default"`` and are restored so (``rl.policy.LEGACY_ENV_FIELDS``).
+
+    ``xdot_base`` (opt-in, ours): ``"zero"`` (the default) gives the ``xdot_cmd`` above, so a zero
+    action asks eq. 10 for ``xddot_cmd = -K_vel xdot``, braking the centroidal velocity;
+    ``"reference"`` adds the reference trunk's world velocity ``[v; omega]`` of the step's
+    observation (the proxy for the reference's centroidal velocity), so a zero action commands the
+    reference's travel (docs/RESULTS.md, "The residual action base, measured": at 5.7 min the
+    Hybrid jump policy commands -0.13 m/s on average where the reference moves +0.04 m/s).
     """
 
     joint_pos_scale: tuple[float, ...] = tuple(float(s) for s in C.ACTION_SCALE_BEYONDMIMIC)
@@ -152,6 +161,7 @@ class ActionsCfg:
     w_offset: float = 0.0
     xdot_lin_scale: float = 0.5  # m/s per unit action
     xdot_ang_scale: float = 0.5  # rad/s per unit action
+    xdot_base: str = "zero"  # "zero" or "reference" (+ the reference trunk's [v; omega], world)
     clip: float = 100.0  # |a| clip before scaling (Isaac Lab style guard against exploding policies)
 
 
@@ -312,6 +322,10 @@ class MimicEnvCfg:
             raise ValueError(f"ObservationsCfg.history must be >= 1, got {self.observations.history}")
         if len(self.actions.joint_pos_scale) != C.NUM_JOINTS:
             raise ValueError(f"ActionsCfg.joint_pos_scale needs {C.NUM_JOINTS} values")
+        if self.actions.xdot_base not in XDOT_BASES:
+            raise ValueError(
+                f"ActionsCfg.xdot_base must be one of {list(XDOT_BASES)}, got {self.actions.xdot_base!r}"
+            )
         if self.actions.joint_pos_base not in JOINT_POS_BASES:
             raise ValueError(
                 f"ActionsCfg.joint_pos_base must be one of {list(JOINT_POS_BASES)}, "

@@ -121,6 +121,7 @@ class MimicEnv(VecEnv, ControllerViews):
         self._backend_failed = torch.zeros(N, dtype=torch.bool, device=dev)  # graph mode: next step fails
         self.ref_contact = torch.zeros(N, 2, **f32)  # reference contact labels at the current phase
         self.ref_joint_pos = torch.zeros(N, C.NUM_JOINTS, **f32)  # reference joints (fixed buffer)
+        self.ref_xdot = torch.zeros(N, 6, **f32)  # reference trunk [v; omega], world (fixed buffer)
         oc = cfg.observations
         self.history = O.History(N, oc.history, obs_dim(oc.policy), dev)  # actor: noisy baseline frames
         # critic (Table I): noise-free baseline + privileged frames, stacked like the actor's
@@ -181,6 +182,7 @@ class MimicEnv(VecEnv, ControllerViews):
             self.ref_contact,
             (self.cfg.controller.fcs_w_contact, self.cfg.controller.fcs_w_swing),
             self.ref_joint_pos,
+            self.ref_xdot,
         )
         c.cmd.q_cmd.copy_(cmd["q_cmd"])
         if self.cfg.is_hybrid:
@@ -266,6 +268,9 @@ class MimicEnv(VecEnv, ControllerViews):
         self.ref = self.motion.sample(self.phase_s, self.clip_idx)
         self.ref_contact.copy_(self.ref.contact)  # read by the next step's FCS contact states
         self.ref_joint_pos.copy_(self.ref.joint_pos)  # and its q_cmd base (joint_pos_base "reference")
+        if self.scales.xdot_from_reference:  # and its xdot_cmd base (xdot_base "reference")
+            self.ref_xdot[:, :3].copy_(self.ref.body_lin_vel_w[:, 0])
+            self.ref_xdot[:, 3:].copy_(self.ref.body_ang_vel_w[:, 0])
         self.ref_body_pos_rel, self.ref_body_quat_rel = relative_reference_bodies(
             self.ref.body_pos_w, self.ref.body_quat_w, self.sim.body_pos_w[:, 0], self.sim.body_quat_w[:, 0]
         )

@@ -10,7 +10,7 @@ resets, pushes, observations — with ``torch.cuda.graph`` and replays it.
 What makes a captured step equal to an eager one:
 
 * every piece of state the step reads was written by an earlier step *in place* (persistent
-  buffers: ``phase_s``, ``episode_length_buf``, ``ref_contact``, ``ref_joint_pos``, the history,
+  buffers: ``phase_s``, ``episode_length_buf``, ``ref_contact``, ``ref_joint_pos``, ``ref_xdot``, the history,
   the sampler's failure counts, the controller and simulator arrays); tensors the step *creates* (the
   reference, rewards, observations) live in the graph's private memory pool and are rewritten by
   every replay — ``MimicEnv`` hands out copies of them (``_outputs``);

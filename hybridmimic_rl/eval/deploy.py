@@ -218,7 +218,8 @@ def _rollout(cfg, meta, model, data, idx, sess, sampler, n_policy, dt, dec, para
         a = sess.run(["actions"], {"obs": obs})[0][0]
         if not np.all(np.isfinite(a)):
             raise FloatingPointError(f"deploy: policy output is not finite at policy step {k}: {a}")
-        cmd = decode_action(meta, a, data.qpos[3:7].copy(), ref["contact"], ref["joint_pos"])
+        ref_xdot = np.concatenate([ref["base_lin_vel"], ref["base_ang_vel"]])
+        cmd = decode_action(meta, a, data.qpos[3:7].copy(), ref["contact"], ref["joint_pos"], ref_xdot)
         pending.append((phys + cfg.action_delay_steps, cmd))
         for _ in range(dec):
             while pending and pending[0][0] <= phys:

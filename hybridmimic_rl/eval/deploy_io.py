@@ -103,10 +103,12 @@ def decode_action(
     base_quat: np.ndarray,
     ref_contact: np.ndarray,
     ref_joint_pos: np.ndarray | None = None,
+    ref_xdot: np.ndarray | None = None,
 ) -> dict:
     """Raw action → q_cmd, u_ref, w, xdot_cmd (world), as the env's ``process_actions``;
     ``ref_joint_pos``: the observation step's reference joints, the base of q_cmd when the metadata's
-    ``joint_pos_base`` is ``"reference"``."""
+    ``joint_pos_base`` is ``"reference"``; ``ref_xdot (6,)``: that step's reference trunk velocity
+    ``[v; omega]`` (world), added to xdot_cmd when the metadata's ``xdot_base`` is ``"reference"``."""
     act = meta["action"]
     a = np.clip(np.asarray(a, dtype=np.float64), -act["clip"], act["clip"])
     out, i = {}, 0
@@ -136,6 +138,13 @@ def decode_action(
     x = out["raw_xdot_cmd"] * np.array([act["xdot_lin_scale"]] * 3 + [act["xdot_ang_scale"]] * 3)
     heading = yaw_quat(base_quat)
     res["xdot_cmd"] = np.concatenate([quat_apply(heading, x[:3]), quat_apply(heading, x[3:])])
+    xbase = act.get("xdot_base", "zero")
+    if xbase == "reference":
+        if ref_xdot is None:
+            raise ValueError("deploy: metadata xdot_base is 'reference': pass the reference trunk velocity")
+        res["xdot_cmd"] = res["xdot_cmd"] + np.asarray(ref_xdot, dtype=np.float64)
+    elif xbase != "zero":
+        raise ValueError(f"deploy: metadata action.xdot_base {xbase!r}: not 'zero' or 'reference'")
     return res
 
 

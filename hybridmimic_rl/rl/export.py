@@ -123,6 +123,9 @@ def _action_meta(act_cfg: dict, layout: list[tuple[str, int]]) -> dict:
         out["xdot_lin_scale"] = float(act_cfg.get("xdot_lin_scale", 0.0))
         out["xdot_ang_scale"] = float(act_cfg.get("xdot_ang_scale", 0.0))
         out["xdot_cmd_frame"] = "heading"
+        # xdot_cmd = base + R_heading [s_lin a_lin; s_ang a_ang]; base "zero", or "reference": the
+        # reference trunk's world [v; omega] of the observation's step
+        out["xdot_base"] = str(act_cfg.get("xdot_base", "zero"))
     return out
 
 

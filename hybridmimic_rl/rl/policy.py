@@ -25,8 +25,12 @@ RESTORED_FIELDS = ("variant", "actions", "controller", "decimation", "physics_dt
 
 # Fields a checkpoint's env config may lack because it was written before they existed, with the
 # value the run was trained with: runs before ``ActionsCfg.joint_pos_base`` (2026-12-25) commanded
-# q_cmd from the default pose, which is no longer the field's default.
-LEGACY_ENV_FIELDS: dict[tuple[str, ...], Any] = {("actions", "joint_pos_base"): "default"}
+# q_cmd from the default pose, which is no longer the field's default; runs before
+# ``ActionsCfg.xdot_base`` commanded xdot_cmd from zero.
+LEGACY_ENV_FIELDS: dict[tuple[str, ...], Any] = {
+    ("actions", "joint_pos_base"): "default",
+    ("actions", "xdot_base"): "zero",
+}
 
 
 def stored_env_cfg(infos: dict) -> dict:

@@ -65,20 +65,22 @@ def check_resume(
 ) -> None:
     """``resume=`` names a readable checkpoint of this task and variant whose network sizes are
     those of the run's config (the full shape check runs again in ``HybridRunner.load``) and, given
-    the run's plain ``env_cfg``, whose action base (``actions.joint_pos_base``, what a zero q_cmd
-    action commands) is the run's: the same weights under another base command other targets."""
+    the run's plain ``env_cfg``, whose action bases (``actions.joint_pos_base`` and
+    ``actions.xdot_base``: what a zero action commands) are the run's: the same weights under
+    another base command other targets."""
     from hybridmimic_rl.rl.policy import stored_env_cfg
 
     ckpt = load_checkpoint(path)
     check_compatible(ckpt, task, variant, path)
     if env_cfg is not None:
-        had = stored_env_cfg(ckpt["infos"])["actions"]["joint_pos_base"]
-        now = env_cfg.get("actions", {}).get("joint_pos_base")
-        if now is not None and had != now:
-            raise InputError(
-                f"resume={path}: the checkpoint was trained with env.actions.joint_pos_base={had}, "
-                f"this run's config has {now}; pass env.actions.joint_pos_base={had} to resume it"
-            )
+        stored = stored_env_cfg(ckpt["infos"])["actions"]
+        for key in ("joint_pos_base", "xdot_base"):
+            had, now = stored[key], env_cfg.get("actions", {}).get(key)
+            if now is not None and had != now:
+                raise InputError(
+                    f"resume={path}: the checkpoint was trained with env.actions.{key}={had}, "
+                    f"this run's config has {now}; pass env.actions.{key}={had} to resume it"
+                )
     stored = ckpt["infos"]["agent_cfg"]
     for net in ("actor", "critic"):
         a = (stored.get(net) or {}).get("hidden_dims")
