@@ -46,8 +46,8 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple]:
     if not bool(dones.all()):
         raise RuntimeError("probe: the forcing step did not reset every env to its start phase")
     out: list[tuple[int, list[str]] | None] = [None] * N
-    xy = [env.sim.body_pos_w[:, 0, :2].clone(), env.ref.body_pos_w[:, 0, :2].clone()]
-    start, last = [x.clone() for x in xy], [x.clone() for x in xy]
+    start = [env.sim.body_pos_w[:, 0, :2].clone(), env.ref.body_pos_w[:, 0, :2].clone()]
+    last = [x.clone() for x in start]
     hybrid = env.cfg.is_hybrid
     v_sum, n_live = torch.zeros(N, 2, 2), torch.zeros(N)  # (cmd, ref) xy velocity sums over live steps
     for k in range(steps):

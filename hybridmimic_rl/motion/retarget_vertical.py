@@ -42,12 +42,12 @@ from qpsolvers import solve_qp
 from robots.t1.constants import GRAVITY
 
 from .quality import kinematics
-from .retarget_flight import FLOOR_MARGIN, flight_path, second_difference_matrix, shifted_targets
+from .retarget_flight import FLOOR_MARGIN, SMOOTH, flight_path, second_difference_matrix, shifted_targets
+from .retarget_force import FORCE_MIN  # the least vertical force of a height target, as PUSH's
 from .retarget_solve import ground_align
 from .retarget_zmp import constrained_com, frame_supports
 
-FORCE_MIN = 0.3  # weights: least vertical force of the target height off a flight (the gate: -0.05)
-SMOOTH = 30.0  # weight of the correction's second differences (as the flight edit's, about 2 frames)
+# SMOOTH: the correction's second-difference weight, the flight edit's (about 2 frames)
 PASSES = 4  # IK solves per round (each corrects the CoM command by the error of the last)
 ROUNDS = 2  # rounds of the edit
 
