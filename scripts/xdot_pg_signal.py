@@ -9,12 +9,15 @@ horizontal travel: ``eps`` (m/s). Its regression slope ``Cov(eps, X) / Var(eps)`
 ``dE[X] / d mu`` (the score-function gradient of the mean command along the travel) for:
 
 * ``A``: PPO's GAE advantage (gamma, lambda of the checkpoint's agent config) with the
-  checkpoint's critic: the signal PPO's actor loss follows (total reward only);
+  checkpoint's critic: the signal PPO's actor loss follows; split into the lambda-return of the
+  actual rewards (per term and total) and the rest, the critic's bootstrap part;
 * per reward term ``k``: the discounted ``--horizon``-step return of that term (weighted as the
   env sums it, stopped at the episode's end), and its sum; ``--horizon 1``: the step's own reward.
 
 Standard errors from the spread of the per-env means (envs are independent). Positive: the signal
-pushes the command forward along the travel. Prints and writes JSON.
+pushes the command forward along the travel. Also the critic's mean dV/d(input) over the visited
+states for the trunk's forward velocity and the anchor / reference x positions. Prints and
+writes JSON.
 
     python scripts/xdot_pg_signal.py --checkpoint /tmp/ab_zero/T1-Jump-Hybrid/<run>/model_40.pt \
         --out docs/results/xdot_sweep/pg_cpu40_zero.json
