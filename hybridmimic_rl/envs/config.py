@@ -116,6 +116,9 @@ class CriticObsCfg:
     p: ObsTerm = _obs(O.p, 3)
     R_ref: ObsTerm = _obs(O.R_ref, 6)
     R: ObsTerm = _obs(O.R, 6)
+    # ours, off: the reference's velocity and the clip phase (not in Table I; observations.py says why)
+    ref_vel_w: ObsTerm = _obs(O.ref_vel_w, 6, enabled=False)
+    clip_phase: ObsTerm = _obs(O.clip_phase, 1, enabled=False)
 
 
 @dataclass

@@ -21,9 +21,11 @@ terms (18 values)::
     [p_ref (3) | p (3) | R_ref[:, :2] (6) | R[:, :2] (6)]
 
 positions relative to the env origin (each world is its own scene, origin 0); stacked like the
-actor's, ``(N, history * 116)``. Table I: "the critic has both the baseline and privileged
-observation"; a privileged critic reads clean values, so the actor's Table III noise is not in
-its frames. The actor does not see this group (``obs_groups = {"critic": ["critic"]}``).
+actor's, ``(N, history * 116)``. Two opt-in critic terms beyond Table I, ``ref_vel_w`` (6) and
+``clip_phase`` (1), are declared but off; enabled, they follow ``R``. Table I: "the critic has
+both the baseline and privileged observation"; a privileged critic reads clean values, so the
+actor's Table III noise is not in its frames. The actor does not see this group
+(``obs_groups = {"critic": ["critic"]}``).
 """
 
 from __future__ import annotations
@@ -99,6 +101,26 @@ def R_ref(env) -> torch.Tensor:
 def R(env) -> torch.Tensor:
     """Anchor orientation, first two rotation-matrix columns."""
     return rot6d(env.sim.body_quat_w[:, 0])
+
+
+# ---------------------------------------------------------------- opt-in critic terms (not in Table I)
+
+
+def ref_vel_w(env) -> torch.Tensor:
+    """The reference trunk's world velocity ``[v; omega]`` (6). Not in Table I (off by default,
+    ``env.observations.critic.ref_vel_w.enabled=true``): the Table I critic sees the robot's
+    velocity but not the reference's, so it cannot tell a forward velocity that follows the
+    reference from one that runs ahead of it (docs/results/xdot_sweep/FINDINGS.md: the critic's
+    value falls with forward trunk velocity, and PPO's advantage pushes ``xdot_cmd`` backward)."""
+    return torch.cat([env.ref.body_lin_vel_w[:, 0], env.ref.body_ang_vel_w[:, 0]], dim=-1)
+
+
+def clip_phase(env) -> torch.Tensor:
+    """The episode's place in its clip, ``phase_s / duration`` in [0, 1] (1). Not in Table I (off
+    by default, ``env.observations.critic.clip_phase.enabled=true``): the value of a state depends
+    on which part of the clip (a jump, a kneel) comes next."""
+    dur = env.motion.durations[env.clip_idx]
+    return (env.phase_s / dur).clamp(0.0, 1.0)[:, None]
 
 
 # ---------------------------------------------------------------- groups
