@@ -53,7 +53,7 @@ from .retarget_flight import make_flights_ballistic, shifted_targets
 from .retarget_keypoints import BVH_TO_M, HUMAN, frame_window, human_keypoints, raw_keypoints, repair_glitches
 from .retarget_solve import ground_align, solve, speed_step, spike_frames
 from .retarget_targets import build_targets, leg_scale, t1_dims
-from .retarget_timing import check_time_scale, time_factor_for
+from .retarget_timing import Clock, check_time_scale, time_factor_for
 from .retarget_vertical import push_com_height
 
 __all__ = ["BVH_TO_M", "HUMAN", "human_keypoints", "leg_scale", "retarget_bvh", "t1_dims"]
@@ -79,6 +79,7 @@ def retarget_bvh(
     balance_method: str = "least_shift",
     push: bool = True,
     floor_push: bool = False,
+    clock: Clock | None = None,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
@@ -88,7 +89,9 @@ def retarget_bvh(
     the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default);
     ``push``: with it, the CoM height lowered where the floor would pull (:mod:`.retarget_force`);
     ``floor_push``: the finished clip's CoM height changed as little as makes the floor push
-    (:mod:`.retarget_vertical`; off by default).
+    (:mod:`.retarget_vertical`; off by default); ``clock``: a non-uniform robot clock
+    (:class:`~.retarget_timing.Clock`, seconds since ``start``) instead of ``time_scale``'s factor
+    (:func:`~.retarget_warp.retarget_slowed` makes one).
     """
     from robots.t1.constants import JOINT_NAMES
 
@@ -107,9 +110,11 @@ def retarget_bvh(
     flights, rejected = human_flights(human, src_fps, glitch_mask(glitches, k0, human["hips"].shape[0]))
     scale = leg_scale(human, dims)
     factor = time_factor_for(time_scale, scale, bool(flights))
-    kp, _ = human_keypoints(motion.path, raw, src_fps, fps, t0, t1, factor)
+    if clock is not None:  # a warped clock: the factor is its mean rate
+        factor = float(clock.robot[-1] / max(clock.human[-1], 1e-9))
+    kp, _ = human_keypoints(motion.path, raw, src_fps, fps, t0, t1, factor, clock=clock)
     T = kp["hips"].shape[0]
-    stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor))
+    stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor, clock=clock))
     tg = build_targets(kp, fps, dims, stance, scale, flat_single=balance)
     solve_ = partial(solve, max_step=speed_step(fps) if speed_limit else None)
     qpos = solve_(tg)
@@ -144,5 +149,7 @@ def retarget_bvh(
             "floor_push_height_change_m": float(np.abs(lift).max()),
             "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
+    if clock is not None:
+        meta["time_warp"] = clock.summary()
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, stance

@@ -16,6 +16,8 @@ human timing, so a walk keeps the captured step rhythm (and the paper's clip dur
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .retarget_checks import RetargetInputError
@@ -35,3 +37,30 @@ def time_factor_for(mode: str, scale: float, has_flight: bool) -> float:
     when the human clip has a confirmed flight), 1 otherwise (human timing)."""
     froude = check_time_scale(mode) == "froude" or (mode == "auto" and bool(has_flight))
     return float(np.sqrt(scale)) if froude else 1.0
+
+
+@dataclass(frozen=True)
+class Clock:
+    """A monotone map between the human clock and the robot clock, piecewise linear between knots:
+    ``human[i]`` s after the trim start is ``robot[i]`` s into the clip (both increasing, from 0).
+    A uniform ``time_factor`` is the two knots ``(0, 0), (D, D factor)``; a local slow-down
+    (:mod:`.retarget_warp`) is a rate ``d robot / d human`` above the factor where it is needed."""
+
+    human: np.ndarray
+    robot: np.ndarray
+
+    def robot_time(self, t: np.ndarray) -> np.ndarray:
+        """Robot-clock seconds of human-clock seconds ``t``."""
+        return np.interp(t, self.human, self.robot)
+
+    def human_time(self, t: np.ndarray) -> np.ndarray:
+        """Human-clock seconds of robot-clock seconds ``t`` (the inverse map)."""
+        return np.interp(t, self.robot, self.human)
+
+    def summary(self) -> dict:
+        """JSON form for a clip's meta: the rate range and the knots (rounded to 1e-6 s)."""
+        rate = np.diff(self.robot) / np.maximum(np.diff(self.human), 1e-12)
+        keep = np.r_[True, np.abs(np.diff(rate)) > 1e-9, True]  # knots where the rate changes
+        return {"rate_min": float(rate.min()), "rate_max": float(rate.max()),
+                "human_s": [round(float(x), 6) for x in self.human[keep]],
+                "robot_s": [round(float(x), 6) for x in self.robot[keep]]}
