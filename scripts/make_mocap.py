@@ -53,16 +53,16 @@ FPS = 50.0
 # without it (docs/MOTIONS.md, "Gates of the mocap clips": measured per clip, with and without).
 BALANCE = {"backstep_cmu", "jump_cmu", "kick_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
 # Balanced clips whose CoM height is lowered where the floor would pull (retarget_bvh(push=True),
-# retarget_force.py); kick_cmu and walk_to_squat_cmu without it: with it they failed zmp
-# (-30 mm / +2.2 mm), without it vertical_force only (docs/MOTIONS.md, "Gates of the mocap clips").
-PUSH = {"backstep_cmu", "jump_cmu", "sidestep_cmu", "walk_cmu"}
+# retarget_force.py); kick_cmu without it: with it it failed zmp (-30 mm), without it vertical_force
+# only (docs/MOTIONS.md, "Gates of the mocap clips").
+PUSH = {"backstep_cmu", "jump_cmu", "sidestep_cmu", "walk_cmu", "walk_to_squat_cmu"}
 # Clips retargeted without the joint-speed bound (retarget_bvh(speed_limit=False)): the human run's
 # knees are faster than the T1's; bounded, the legs lag the root and the stance feet skate.
 NO_SPEED_LIMIT = {"run_circle_cmu"}
 # Clips whose finished CoM height is changed as little as makes the floor push (retarget_bvh(floor_push=
-# True), retarget_vertical.py): kick_cmu; walk_to_squat_cmu with it still fails vertical_force, zmp
-# and glitch (its IK at the joint-speed bound; docs/MOTIONS.md, "Gates of the mocap clips").
-FLOOR_PUSH = {"kick_cmu"}
+# True), retarget_vertical.py): kick_cmu and walk_to_squat_cmu (cut at 10.6 s, before the trial's
+# fast stand-up: docs/MOTIONS.md, "Gates of the mocap clips").
+FLOOR_PUSH = {"kick_cmu", "walk_to_squat_cmu"}
 
 
 def bvh_file(src: MocapSource, shared: Path) -> Path:

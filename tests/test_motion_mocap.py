@@ -36,7 +36,7 @@ from hybridmimic_rl.motion.mocap_sources import (
 from robots.t1.constants import GRAVITY
 
 MOCAP = tuple(s.name for s in SOURCES)
-WHOLE_TRIALS = ("backstep_cmu", "run_circle_cmu", "walk_to_squat_cmu")
+WHOLE_TRIALS = ("backstep_cmu", "run_circle_cmu")
 
 
 def test_library_names():
@@ -100,6 +100,8 @@ def test_walk_to_squat_goes_deep_within_the_joint_limits():
     q = Q.clip_qpos(clip)
     com = Q.kinematics(q).com[:, 2]
     assert com.min() < 0.75 * com[:25].mean()  # the CoM goes down by more than a quarter
+    assert com[-1] < 0.85 * com[:25].mean()  # cut in the last squat, before the trial's fast stand-up
+    assert clip.meta["trim_s"] == [0.0, 10.6] and clip.meta["floor_push"] and clip.meta["pushing_height"]
     knee = q[:, 7 + np.array([14, 20])].max()
     assert knee > 1.7 and Q.gate_joint_limits(q).passed  # knees bent past 97 deg, every hinge in range
     assert len(clip.meta["glitches"]) >= 4  # 139_06's tracking glitches (BVH frames 472-474, 678-680)

@@ -66,13 +66,12 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-# Five of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
-# step (scripts/make_mocap.py: BALANCE), the pushing CoM height (PUSH) and, for kick_cmu, the last edit
-# that makes the floor push (FLOOR_PUSH, retarget_vertical.py); walk_to_squat_cmu, balanced without PUSH
-# (with it it fails zmp) and without FLOOR_PUSH (with it it fails vertical_force at a frame whose IK is
-# speed-bound, zmp and glitch), fails vertical_force: the floor would pull; run_circle_cmu, retargeted
-# without the balance and without the joint-speed bound (the human run's knees are faster than the T1's),
-# fails zmp, vertical_force and joint speed. Both are kept in the library on purpose (`scripts/make_mocap.py
+# Six of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
+# step (scripts/make_mocap.py: BALANCE), the pushing CoM height (PUSH) and, for kick_cmu and
+# walk_to_squat_cmu (cut at 10.6 s, before the trial's fast stand-up), the last edit that makes the
+# floor push (FLOOR_PUSH, retarget_vertical.py); run_circle_cmu, retargeted without the balance and
+# without the joint-speed bound (the human run's knees are faster than the T1's), fails zmp,
+# vertical_force and joint speed, and is kept in the library on purpose (`scripts/make_mocap.py
 # --keep-failed`; docs/MOTIONS.md, "Gates of the mocap clips").
 # Pinned here so that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
@@ -82,7 +81,7 @@ MOCAP_FAILS = {
     "run_circle_cmu": {"zmp", "vertical_force", "joint_speed"},
     "sidestep_cmu": set(),
     "walk_cmu": set(),
-    "walk_to_squat_cmu": {"vertical_force"},
+    "walk_to_squat_cmu": set(),
 }
 
 

@@ -89,10 +89,13 @@ SOURCES: tuple[MocapSource, ...] = (
                 note="0-1.2 s is standing still; from 1.2 s: crouch, one two-footed forward "
                      "jump (~1.2 m), landing, standing"),
     MocapSource("walk_to_squat_cmu", "walk_to_kneel", "139_06", "Poking Around On The Ground", "139_06.bvh",
-                "cmuconvert-mb2-136-140/139/139_06.bvh", MB2_COMMIT, 1352,
-                note="the whole trial: a few steps, then a deep squat held with several down/up phases "
-                     "(hips down 34 %), standing up at the end; the CMU stand-in for WalkToKneel, which "
-                     "no stored CMU trial has (no knee touches the floor)"),
+                "cmuconvert-mb2-136-140/139/139_06.bvh", MB2_COMMIT, 1352, end=10.6,
+                note="a few steps, then a deep squat held with several down/up phases (hips down 34 %), "
+                     "cut at 10.6 s, held low in the last squat (the human hips at 0.09 m/s); after it "
+                     "the subject stands up fast (hips 1.45 m/s) and lifts the right foot as the trial "
+                     "ends, which the T1 at its joint-speed bound turned into a CoM falling faster than "
+                     "g; the CMU stand-in for WalkToKneel, which no stored CMU trial has (no knee "
+                     "touches the floor)"),
 )
 
 

@@ -91,7 +91,7 @@ def retarget_bvh(
     ``floor_push``: the finished clip's CoM height changed as little as makes the floor push
     (:mod:`.retarget_vertical`; off by default); ``clock``: a non-uniform robot clock
     (:class:`~.retarget_timing.Clock`, seconds since ``start``) instead of ``time_scale``'s factor
-    (:func:`~.retarget_warp.retarget_slowed` makes one).
+    (used to measure slowed retargets of ``run_circle_cmu``, docs/MOTIONS.md).
     """
     from robots.t1.constants import JOINT_NAMES
 

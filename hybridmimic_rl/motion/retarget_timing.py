@@ -43,8 +43,8 @@ def time_factor_for(mode: str, scale: float, has_flight: bool) -> float:
 class Clock:
     """A monotone map between the human clock and the robot clock, piecewise linear between knots:
     ``human[i]`` s after the trim start is ``robot[i]`` s into the clip (both increasing, from 0).
-    A uniform ``time_factor`` is the two knots ``(0, 0), (D, D factor)``; a local slow-down
-    (:mod:`.retarget_warp`) is a rate ``d robot / d human`` above the factor where it is needed."""
+    A uniform ``time_factor`` is the two knots ``(0, 0), (D, D factor)``; more knots slow some
+    stretches more than others (``retarget_bvh(clock=)``)."""
 
     human: np.ndarray
     robot: np.ndarray
