@@ -36,7 +36,7 @@ from hybridmimic_rl.motion.mocap_sources import (
 from robots.t1.constants import GRAVITY
 
 MOCAP = tuple(s.name for s in SOURCES)
-WHOLE_TRIALS = ("backstep_cmu", "run_circle_cmu")
+WHOLE_TRIALS = ("backstep_cmu",)
 
 
 def test_library_names():
@@ -87,7 +87,8 @@ def test_walking_clips_always_have_a_foot_down(name):
 @pytest.mark.parametrize("name", ("jump_cmu", "kick_cmu", "run_circle_cmu"))
 def test_flights_fall_at_g_on_every_frame(name):
     clip = load_motion(name, fps_out=None)
-    assert clip.meta["time_factor"] == pytest.approx(np.sqrt(clip.meta["scale"]))  # Froude timing
+    slow = source(name).slow  # run_circle_cmu: Froude timing slowed 2.1x
+    assert clip.meta["time_factor"] == pytest.approx(np.sqrt(clip.meta["scale"]) * slow)  # Froude timing
     _, flight = Q.schedule_masks(clip.meta, clip.num_frames, clip.fps)
     com_z = Q.kinematics(Q.clip_qpos(clip)).com[:, 2]
     acc = np.concatenate([f.acc for f in Q.flights(com_z, flight, clip.fps)])
@@ -166,8 +167,7 @@ def test_make_mocap_ships_no_clip_that_fails_a_gate(tmp_path, capsys):
 def test_make_mocap_does_not_write_a_clip_failing_only_dynamic_gates(tmp_path, capsys):
     """The 76_11 excerpt without the balance step passes every kinematic gate, but its CoM stays
     between the feet in single support and dips faster than g: it fails the library report's zmp
-    and vertical_force gates (nothing else), so make_mocap does not write it; --keep-failed does
-    (the library's run_circle_cmu)."""
+    and vertical_force gates (nothing else), so make_mocap does not write it; --keep-failed does."""
     mod = make_mocap_module()
     assert EXCERPT.name not in mod.BALANCE
     passed, _ = mod.make_one(EXCERPT, Path("/nonexistent"), tmp_path)

@@ -66,27 +66,25 @@ def test_report_refuses_a_folder_without_clips(tmp_path):
     assert res.stderr.strip().splitlines() == [want]
 
 
-# Six of the seven retargeted CMU clips pass every gate of the library report, with the stance balance
-# step (scripts/make_mocap.py: BALANCE), the pushing CoM height (PUSH) and, for kick_cmu and
-# walk_to_squat_cmu (cut at 10.6 s, before the trial's fast stand-up), the last edit that makes the
-# floor push (FLOOR_PUSH, retarget_vertical.py); run_circle_cmu, retargeted without the balance and
-# without the joint-speed bound (the human run's knees are faster than the T1's), fails zmp,
-# vertical_force and joint speed, and is kept in the library on purpose (`scripts/make_mocap.py
-# --keep-failed`; docs/MOTIONS.md, "Gates of the mocap clips").
-# Pinned here so that any change, a fixed clip or a new failure, shows; the built-in clips pass every gate.
+# Every retargeted CMU clip passes every gate of the library report, with the stance balance step
+# (scripts/make_mocap.py: BALANCE), the pushing CoM height (PUSH; not kick_cmu) and, for kick_cmu,
+# walk_to_squat_cmu (139_06 cut at 10.6 s, before the trial's fast stand-up) and run_circle_cmu (77_12
+# from 5.62 s, Froude timing slowed 2.1x), the last edit that makes the floor push (FLOOR_PUSH,
+# retarget_vertical.py); docs/MOTIONS.md, "Gates of the mocap clips".
+# Pinned here so that any change, a new failure, shows; the built-in clips pass every gate.
 MOCAP_FAILS = {
     "backstep_cmu": set(),
     "jump_cmu": set(),
     "kick_cmu": set(),
-    "run_circle_cmu": {"zmp", "vertical_force", "joint_speed"},
+    "run_circle_cmu": set(),
     "sidestep_cmu": set(),
     "walk_cmu": set(),
     "walk_to_squat_cmu": set(),
 }
 
 
-def test_report_of_the_library_built_ins_pass_and_mocap_clips_fail_only_zmp_and_speed(capsys):
-    assert main([str(MOTION_DIR)]) == 1  # a clip fails a gate: exit code 1
+def test_report_of_the_library_every_clip_passes(capsys):
+    assert main([str(MOTION_DIR)]) == 0  # every clip passes every gate: exit code 0
     r = rows(capsys.readouterr().out)
     assert r["arm_wave"][3] == "0.0 / 0.0" and r["arm_wave"][4] == "0.0"  # feet never move, never lift
     built_ins = {name for name, row in r.items() if row[1] == "built-in"}

@@ -15,6 +15,7 @@ import pytest
 from hybridmimic_rl.motion import quality as Q
 from hybridmimic_rl.motion.bvh import BVHError, forward_kinematics, parse_bvh
 from hybridmimic_rl.motion.retarget import BVH_TO_M, human_keypoints, leg_scale, retarget_bvh, t1_dims
+from hybridmimic_rl.motion.retarget_checks import RetargetInputError
 from hybridmimic_rl.motion.retarget_cli import main
 from hybridmimic_rl.motion.retarget_keypoints import raw_keypoints
 from robots.t1.constants import GRAVITY
@@ -168,6 +169,26 @@ def test_froude_keeps_a_ballistic_hop_at_minus_g():
     assert clip.meta["time_factor"] == pytest.approx(np.sqrt(s)) and len(clip.meta["flights"]) == 1
     res = {g.name: g for g in Q.clip_gates(clip)}
     assert res["flight_gravity"].passed and res["flight_spread"].passed and res["flight_spread"].value < 0.05
+
+
+def test_slowed_froude_hop_lasts_longer_and_stays_ballistic():
+    """``slow`` on top of Froude timing (run_circle_cmu's 2.1x): the robot clock is ``sqrt(s) slow``,
+    the clip and its flight ``slow`` times longer than the Froude clip's (within a frame), and the
+    flight edit keeps the CoM at -g on every flight frame of the longer flight. A factor below 1,
+    NaN or a word is refused before the IK."""
+    motion = ballistic_motion(flight=0.3)
+    froude, _ = retarget_bvh(motion, time_scale="auto")
+    slow, _ = retarget_bvh(motion, time_scale="auto", slow=1.5)
+    s = slow.meta["scale"]
+    assert slow.meta["time_factor"] == pytest.approx(1.5 * np.sqrt(s)) and slow.meta["slow"] == 1.5
+    assert abs(slow.num_frames - 1 + 1.5 * (1 - froude.num_frames)) <= 1
+    flights = [Q.schedule_masks(c.meta, c.num_frames, c.fps)[1].sum() for c in (froude, slow)]
+    assert abs(flights[1] - 1.5 * flights[0]) <= 2
+    res = {g.name: g for g in Q.clip_gates(slow)}
+    assert res["flight_gravity"].passed and res["flight_spread"].passed and res["flight_spread"].value < 0.05
+    for bad in (0.5, float("nan"), "x"):
+        with pytest.raises(RetargetInputError):
+            retarget_bvh(motion, slow=bad)
 
 
 def test_cli_writes_a_loadable_clip(tmp_path, capsys):

@@ -10,7 +10,7 @@ of the original it holds; see that folder's README.md). Each clip's meta carries
 licence terms (``LICENCE``) and the acknowledgement.
 
 ``start`` / ``end`` trim the action (seconds of the BVH file, its frame 1 = 0 s); ``time_scale``
-is the retargeter's (:mod:`.retarget_timing`).
+is the retargeter's (:mod:`.retarget_timing`), ``slow`` a slow-down on top of it.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ class MocapSource:
     start: float | None = None
     end: float | None = None
     time_scale: str = "auto"
+    slow: float = 1.0  # slow-down on top of time_scale's factor (retarget_bvh(slow=)); 1: none
     excerpt: str = ""  # for a BVH kept in this repo: which lines of the original it holds
     note: str = ""
 
@@ -81,9 +82,13 @@ SOURCES: tuple[MocapSource, ...] = (
                      "step (the paper's kick is left-footed); cut before the crossed-leg steps after it, "
                      "which the T1's hip-roll range cannot make"),
     MocapSource("run_circle_cmu", "run_circle", "77_12", "careful run in circle", "77_12.bvh",
-                "cmuconvert-mb2-76-80/77/77_12.bvh", MB2_COMMIT, 978,
-                note="the whole trial: about one lap of an oval, a sharp turn and a lap the other way, "
-                     "with short flights (Froude timing), then standing"),
+                "cmuconvert-mb2-76-80/77/77_12.bvh", MB2_COMMIT, 978, start=5.62, slow=2.1,
+                note="from 5.62 s (BVH frame 675, a stance after the flight at 5.58 s): the last running "
+                     "strides of the second lap, on its curve, with four short flights, the slow-down "
+                     "to a stop, a turn on the spot and standing; Froude timing slowed 2.1x (the human "
+                     "knees reach 1.43-1.48x the T1's speed limit at Froude timing); before 5.62 s: "
+                     "the laps at up to 4.3 m/s (human), which at the T1's speeds the retargeter "
+                     "does not balance"),
     MocapSource("jump_cmu", "jump", "16_07", "forward jump", "16_07.bvh", "016/16_07.bvh",
                 SHARED_COMMIT, 422, start=1.2,
                 note="0-1.2 s is standing still; from 1.2 s: crouch, one two-footed forward "

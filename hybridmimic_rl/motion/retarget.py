@@ -22,12 +22,12 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
    the floor; frames where the root jumps out and back by more than half the glitch limit are
    listed in ``meta["root_spikes"]`` (:func:`~.retarget_solve.spike_frames`);
 6. **stance balance** (``balance``, opt-in; off by default; ``scripts/make_mocap.py`` turns it on
-   for six of the seven library clips, docs/MOTIONS.md "Gates of the mocap clips"): the least CoM
+   for all seven library clips, docs/MOTIONS.md "Gates of the mocap clips"): the least CoM
    change that puts the ZMP inside the pinned feet's support, the pelvis shifted by the CoM change
    and the legs solved again, the pass the gates judge best kept (:mod:`.retarget_balance`);
 7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
 8. **the floor only pushes** (``floor_push``, opt-in; ``scripts/make_mocap.py`` turns it on for
-   kick_cmu): the least CoM height change that keeps the vertical contact force above
+   kick_cmu, walk_to_squat_cmu and run_circle_cmu): the least CoM height change that keeps the vertical contact force above
    ``FORCE_MIN`` of the weight off the flights, with the least CoM xy change that keeps the ZMP
    inside the support at that height, and the IK again (:mod:`.retarget_vertical`);
 9. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
@@ -53,7 +53,7 @@ from .retarget_flight import make_flights_ballistic, shifted_targets
 from .retarget_keypoints import BVH_TO_M, HUMAN, frame_window, human_keypoints, raw_keypoints, repair_glitches
 from .retarget_solve import ground_align, solve, speed_step, spike_frames
 from .retarget_targets import build_targets, leg_scale, t1_dims
-from .retarget_timing import Clock, check_time_scale, time_factor_for
+from .retarget_timing import check_slow, check_time_scale, time_factor_for
 from .retarget_vertical import push_com_height
 
 __all__ = ["BVH_TO_M", "HUMAN", "human_keypoints", "leg_scale", "retarget_bvh", "t1_dims"]
@@ -79,7 +79,7 @@ def retarget_bvh(
     balance_method: str = "least_shift",
     push: bool = True,
     floor_push: bool = False,
-    clock: Clock | None = None,
+    slow: float = 1.0,
 ) -> tuple[MotionClip, np.ndarray]:
     """BVH file (or parsed motion) -> ``(MotionClip, contact schedule stance (T,2))``.
 
@@ -89,9 +89,8 @@ def retarget_bvh(
     the IK runs. ``balance``: the stance balance step (:mod:`.retarget_balance`; off by default);
     ``push``: with it, the CoM height lowered where the floor would pull (:mod:`.retarget_force`);
     ``floor_push``: the finished clip's CoM height changed as little as makes the floor push
-    (:mod:`.retarget_vertical`; off by default); ``clock``: a non-uniform robot clock
-    (:class:`~.retarget_timing.Clock`, seconds since ``start``) instead of ``time_scale``'s factor
-    (used to measure slowed retargets of ``run_circle_cmu``, docs/MOTIONS.md).
+    (:mod:`.retarget_vertical`; off by default); ``slow``: a slow-down of the robot clock on top of
+    ``time_scale``'s factor (``t' = t * factor * slow``, :func:`~.retarget_timing.check_slow`; 1: none).
     """
     from robots.t1.constants import JOINT_NAMES
 
@@ -109,12 +108,10 @@ def retarget_bvh(
     human, _ = human_keypoints(motion.path, raw, src_fps, src_fps, t0, t1)  # the human clock
     flights, rejected = human_flights(human, src_fps, glitch_mask(glitches, k0, human["hips"].shape[0]))
     scale = leg_scale(human, dims)
-    factor = time_factor_for(time_scale, scale, bool(flights))
-    if clock is not None:  # a warped clock: the factor is its mean rate
-        factor = float(clock.robot[-1] / max(clock.human[-1], 1e-9))
-    kp, _ = human_keypoints(motion.path, raw, src_fps, fps, t0, t1, factor, clock=clock)
+    factor = time_factor_for(time_scale, scale, bool(flights)) * check_slow(slow)
+    kp, _ = human_keypoints(motion.path, raw, src_fps, fps, t0, t1, factor)
     T = kp["hips"].shape[0]
-    stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor, clock=clock))
+    stance, flight = contact_schedule(kp, fps, flight_frames(flights, T, fps, factor))
     tg = build_targets(kp, fps, dims, stance, scale, flat_single=balance)
     solve_ = partial(solve, max_step=speed_step(fps) if speed_limit else None)
     qpos = solve_(tg)
@@ -139,7 +136,7 @@ def retarget_bvh(
     qpos = ground_align(qpos, stance)
     meta = {"source": motion.path, "generator": "retarget", "scale": scale, "fps": fps,
             "source_fps": src_fps, "bvh_frames": [1 + k0, 1 + k1], "bvh_frames_total": n_action,
-            "trim_s": [t0, t1], "time_scale": time_scale, "time_factor": factor,
+            "trim_s": [t0, t1], "time_scale": time_scale, "slow": float(slow), "time_factor": factor,
             "human_flight_s": float(sum(f["s"][1] - f["s"][0] for f in flights)),
             "flights": flights, "rejected_flights": rejected,
             "glitches": [{**g.as_dict(first_frame=1), "text": g.describe(first_frame=1)} for g in glitches],
@@ -149,7 +146,5 @@ def retarget_bvh(
             "floor_push_height_change_m": float(np.abs(lift).max()),
             "balance_root_shift_m": float(np.linalg.norm(shift[:, :2], axis=1).max()),
             "contact_schedule": schedule_meta(stance, flight, fps)}
-    if clock is not None:
-        meta["time_warp"] = clock.summary()
     clip = clip_from_trajectory(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], fps, JOINT_NAMES, meta)
     return clip, stance

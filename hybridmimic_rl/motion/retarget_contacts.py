@@ -133,13 +133,12 @@ def human_flights(kp: dict[str, np.ndarray], fps: float, glitch: np.ndarray | No
     return ok, bad
 
 
-def flight_frames(flights: list[dict], T: int, fps: float, time_factor: float, clock=None) -> np.ndarray:
-    """``(T,)`` bool: output frames (robot clock ``t' = t * time_factor`` at ``fps``, or ``clock``'s
-    :meth:`~.retarget_timing.Clock.robot_time`) inside a flight."""
+def flight_frames(flights: list[dict], T: int, fps: float, time_factor: float) -> np.ndarray:
+    """``(T,)`` bool: output frames (robot clock ``t' = t * time_factor`` at ``fps``) inside a flight."""
     t = np.arange(T) / fps
     out = np.zeros(T, dtype=bool)
     for f in flights:
-        t0, t1 = (x * time_factor for x in f["s"]) if clock is None else clock.robot_time(np.asarray(f["s"]))
+        t0, t1 = (x * time_factor for x in f["s"])
         out |= (t >= t0) & (t < t1)
     return out
 

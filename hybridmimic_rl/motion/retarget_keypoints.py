@@ -124,15 +124,13 @@ def ground_height(lowest: np.ndarray, fps: float) -> np.ndarray:
 
 
 def human_keypoints(path: str, raw: dict[str, np.ndarray], src_fps: float, fps: float, start: float,
-                    end: float, time_factor: float = 1.0, clock=None) -> tuple[dict[str, np.ndarray], float]:
+                    end: float, time_factor: float = 1.0) -> tuple[dict[str, np.ndarray], float]:
     """Keypoints ``name -> (T, 3)`` of the action ``[start, end]`` (seconds, BVH frame 1 = 0) of
     ``raw`` (:func:`raw_keypoints`, at ``src_fps``): heights above the floor, rotated so the
     subject starts at the origin facing +x, sampled at ``fps`` on the robot's clock
     ``t' = (t - start) * time_factor``. Returns them and the output duration ``T / fps``.
     Refuses (:class:`RetargetInputError`) an actor upside down or off the ground, and a frame
-    count above ``MAX_FRAMES`` (checked before interpolating). ``clock`` (a
-    :class:`~.retarget_timing.Clock`, seconds since ``start``): a non-uniform robot clock instead of
-    ``time_factor``."""
+    count above ``MAX_FRAMES`` (checked before interpolating)."""
     F = raw["hips"].shape[0]
     t_src = np.arange(F) / src_fps
     k0, k1 = frame_window(start, end, src_fps, F)
@@ -141,12 +139,8 @@ def human_keypoints(path: str, raw: dict[str, np.ndarray], src_fps: float, fps: 
     feet = np.stack([raw[k][:, 2] for k in FOOT_KEYS]).min(axis=0)
     ground = ground_height(feet, src_fps)
     check_on_ground(path, feet[used], ground[used])
-    if clock is None:
-        n_out = check_frame_count((end - start) * time_factor, fps, f"{path}: retarget")
-        t_q = start + np.arange(n_out) / (fps * time_factor)
-    else:
-        n_out = check_frame_count(float(clock.robot[-1]), fps, f"{path}: retarget")
-        t_q = start + clock.human_time(np.arange(n_out) / fps)
+    n_out = check_frame_count((end - start) * time_factor, fps, f"{path}: retarget")
+    t_q = start + np.arange(n_out) / (fps * time_factor)
     i0 = int(used[0])
     left = raw["l_hip"][i0] - raw["r_hip"][i0]
     fwd = np.cross(left, [0.0, 0.0, 1.0])

@@ -16,8 +16,6 @@ human timing, so a walk keeps the captured step rhythm (and the paper's clip dur
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .retarget_checks import RetargetInputError
@@ -39,28 +37,15 @@ def time_factor_for(mode: str, scale: float, has_flight: bool) -> float:
     return float(np.sqrt(scale)) if froude else 1.0
 
 
-@dataclass(frozen=True)
-class Clock:
-    """A monotone map between the human clock and the robot clock, piecewise linear between knots:
-    ``human[i]`` s after the trim start is ``robot[i]`` s into the clip (both increasing, from 0).
-    A uniform ``time_factor`` is the two knots ``(0, 0), (D, D factor)``; more knots slow some
-    stretches more than others (``retarget_bvh(clock=)``)."""
-
-    human: np.ndarray
-    robot: np.ndarray
-
-    def robot_time(self, t: np.ndarray) -> np.ndarray:
-        """Robot-clock seconds of human-clock seconds ``t``."""
-        return np.interp(t, self.human, self.robot)
-
-    def human_time(self, t: np.ndarray) -> np.ndarray:
-        """Human-clock seconds of robot-clock seconds ``t`` (the inverse map)."""
-        return np.interp(t, self.robot, self.human)
-
-    def summary(self) -> dict:
-        """JSON form for a clip's meta: the rate range and the knots (rounded to 1e-6 s)."""
-        rate = np.diff(self.robot) / np.maximum(np.diff(self.human), 1e-12)
-        keep = np.r_[True, np.abs(np.diff(rate)) > 1e-9, True]  # knots where the rate changes
-        return {"rate_min": float(rate.min()), "rate_max": float(rate.max()),
-                "human_s": [round(float(x), 6) for x in self.human[keep]],
-                "robot_s": [round(float(x), 6) for x in self.robot[keep]]}
+def check_slow(slow: object) -> float:
+    """``slow`` as a float if it is a finite number >= 1, else :class:`RetargetInputError`. It slows
+    the robot clock on top of the timing mode (``t' = t * time_factor_for(...) * slow``): every speed
+    divided by ``slow``, every acceleration by ``slow^2``; a flight, made ballistic afterwards by the
+    flight edit, lasts ``slow`` times longer (docs/MOTIONS.md, ``run_circle_cmu``)."""
+    try:
+        value = float(slow)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise RetargetInputError(f"slow-down factor must be a number >= 1, got {slow!r}") from None
+    if not np.isfinite(value) or value < 1.0:
+        raise RetargetInputError(f"slow-down factor must be a finite number >= 1, got {slow!r}")
+    return value
