@@ -27,9 +27,10 @@ Pipeline (input checks in :mod:`.retarget_checks`, refused before any heavy work
    and the legs solved again, the pass the gates judge best kept (:mod:`.retarget_balance`);
 7. **ballistic flights**: the CoM made to fall at ``-g`` on every flight frame (:mod:`.retarget_flight`);
 8. **the floor only pushes** (``floor_push``, opt-in; ``scripts/make_mocap.py`` turns it on for
-   kick_cmu, walk_to_squat_cmu and run_circle_cmu): the least CoM height change that keeps the vertical contact force above
-   ``FORCE_MIN`` of the weight off the flights, with the least CoM xy change that keeps the ZMP
-   inside the support at that height, and the IK again (:mod:`.retarget_vertical`);
+   kick_cmu, walk_to_squat_cmu and run_circle_cmu): the least CoM height change that keeps the
+   vertical contact force above ``FORCE_MIN`` of the weight off the flights, with the least CoM
+   xy change that keeps the ZMP inside the support at that height, and the IK again
+   (:mod:`.retarget_vertical`);
 9. ground alignment (stance feet on ``z = 0``), ``clip_from_trajectory``; the schedule, the
    flights, the rejected flight candidates and the glitches go into ``meta``.
 """
