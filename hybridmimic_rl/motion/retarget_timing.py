@@ -35,3 +35,17 @@ def time_factor_for(mode: str, scale: float, has_flight: bool) -> float:
     when the human clip has a confirmed flight), 1 otherwise (human timing)."""
     froude = check_time_scale(mode) == "froude" or (mode == "auto" and bool(has_flight))
     return float(np.sqrt(scale)) if froude else 1.0
+
+
+def check_slow(slow: object) -> float:
+    """``slow`` as a float if it is a finite number >= 1, else :class:`RetargetInputError`. It slows
+    the robot clock on top of the timing mode (``t' = t * time_factor_for(...) * slow``): every speed
+    divided by ``slow``, every acceleration by ``slow^2``; a flight, made ballistic afterwards by the
+    flight edit, lasts ``slow`` times longer (docs/MOTIONS.md, ``run_circle_cmu``)."""
+    try:
+        value = float(slow)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise RetargetInputError(f"slow-down factor must be a number >= 1, got {slow!r}") from None
+    if not np.isfinite(value) or value < 1.0:
+        raise RetargetInputError(f"slow-down factor must be a finite number >= 1, got {slow!r}")
+    return value
