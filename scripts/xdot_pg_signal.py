@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     from hybridmimic_rl.eval.track import eval_env_cfg
     from hybridmimic_rl.math.quat import quat_apply, yaw_quat
     from hybridmimic_rl.rl.policy import DeterministicActor, build_actor
-    from scripts.xdot_reward_sweep import travel_direction
+    from scripts.xdot_reward_sweep import capture_reward_terms, travel_direction
 
     torch.set_num_threads(1)
     torch.manual_seed(a.seed)
@@ -128,15 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     xs = action_slices(env.variant)["xdot_cmd"]
     scale, e = env.scales.xdot_scale, travel_direction(cfg.command.motion)
 
-    captured: dict[str, torch.Tensor] = {}
-    inner = env.reward_terms
-
-    def capture(s: float = 1.0):
-        total, terms = inner(s)
-        captured.update({k: t.detach().clone() for k, t in terms.items()})
-        return total, terms
-
-    env.reward_terms = capture
+    captured, inner = capture_reward_terms(env)
     T, N, names = a.steps, env.num_envs, env.reward_names
     eps, mu_al = torch.zeros(T, N), torch.zeros(T, N)
     rew, dones = torch.zeros(len(names), T, N), torch.zeros(T, N, dtype=torch.bool)

@@ -63,6 +63,22 @@ def axis_vector(axis: str, travel: torch.Tensor) -> torch.Tensor:
     raise ValueError(f"axis {axis!r}: one of {AXES}")
 
 
+def capture_reward_terms(env) -> tuple[dict[str, torch.Tensor], object]:
+    """Wrap ``env.reward_terms`` (which ``env.step`` calls with its scale) so that each step's
+    weighted per-term rewards are copied into the returned dict; also returns the original
+    method, to put back as ``env.reward_terms = inner`` when done."""
+    captured: dict[str, torch.Tensor] = {}
+    inner = env.reward_terms
+
+    def capture(scale: float = 1.0):
+        total, terms = inner(scale)
+        captured.update({k: t.detach().clone() for k, t in terms.items()})
+        return total, terms
+
+    env.reward_terms = capture
+    return captured, inner
+
+
 def offset_action(env, world_lin: torch.Tensor) -> torch.Tensor:
     """The raw ``xdot_cmd`` action rows (N, 6) whose decoded world command is ``world_lin (N, 3)``
     (angular 0): ``process_actions`` rotates the action from the heading frame of ``sim.qpos``."""
@@ -97,15 +113,7 @@ def sweep(
         qvel = env.sim.qvel.clone()
         qvel[:, :3] += v[:, None] * e
         env.sim.reset_masked(torch.ones(N, dtype=torch.bool), env.sim.qpos.clone(), qvel)
-    captured: dict[str, torch.Tensor] = {}
-    inner = env.reward_terms
-
-    def capture(scale: float = 1.0):
-        total, terms = inner(scale)
-        captured.update({k: t.detach().clone() for k, t in terms.items()})
-        return total, terms
-
-    env.reward_terms = capture  # the env calls self.reward_terms(scale) inside step
+    captured, inner = capture_reward_terms(env)
     sums = {k: torch.zeros(N) for k in env.reward_names}
     ser = {k: torch.zeros(N) for k in SERIES}
     n_live, alive, fired_by = torch.zeros(N), torch.ones(N, dtype=torch.bool), [""] * N
