@@ -26,6 +26,43 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
+def force_starts(env, phases: torch.Tensor, who: str):
+    """Switch the env's terminations off and reset every env to its start phase ``phases (N,)``
+    (one zero-action step through the env's own reset); returns that step's observations.
+    ``who`` names the caller in the error raised when an env was not reset."""
+    from hybridmimic_rl.eval.per_clip import SpreadStarts
+
+    N = env.num_envs
+    env.cfg.terminations.enabled = False
+    env.sampler = SpreadStarts(phases.float())
+    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long)
+    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions))
+    if not bool(dones.all()):
+        raise RuntimeError(f"{who}: the forcing step did not reset every env to its start phase")
+    return obs
+
+
+def fired_terminations(env) -> dict[str, torch.Tensor]:
+    """The env's termination terms ``{name: (N,) bool}`` at the current state, evaluated with the
+    terminations switched on for the call only (they stay off, so that no env is reset)."""
+    tc = env.cfg.terminations
+    tc.enabled = True
+    terms = env.termination_terms()
+    tc.enabled = False
+    return terms
+
+
+def xdot_action(env, world: torch.Tensor) -> torch.Tensor:
+    """The raw ``xdot_cmd`` action rows (N, 6) that ``process_actions`` decodes to the world
+    ``[v; omega]`` ``world (N, 6)`` (before any ``xdot_base`` addition): rotated into the heading
+    frame of ``sim.qpos``'s base quaternion, as the env decodes it, and divided by the scale."""
+    from hybridmimic_rl.math.quat import quat_apply_inverse, yaw_quat
+
+    yaw = yaw_quat(env.sim.qpos[:, 3:7])
+    v = [quat_apply_inverse(yaw, world[:, k : k + 3]) for k in (0, 3)]
+    return torch.cat(v, -1) / env.scales.xdot_scale
+
+
 def probe(env, act, phases: list[float], steps: int) -> list[tuple]:
     """``(steps survived, the terminations that fired first, travel ratio, xdot)`` per start phase;
     ``act(obs) -> actions``; the travel ratio (:func:`~hybridmimic_rl.eval.travel.travel_ratio_np`)
@@ -35,16 +72,10 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple]:
     ``xdot_cmd`` or no travel).
     The env runs with its terminations switched off (no env is reset mid-probe); they
     are evaluated after every step, and an env's first firing step is its episode's end."""
-    from hybridmimic_rl.eval.per_clip import SpreadStarts
     from hybridmimic_rl.eval.travel import travel_ratio_np
 
-    N, tc = env.num_envs, env.cfg.terminations
-    tc.enabled = False
-    env.sampler = SpreadStarts(torch.tensor(phases, dtype=torch.float32))
-    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long)
-    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions))  # forces a reset to the phases
-    if not bool(dones.all()):
-        raise RuntimeError("probe: the forcing step did not reset every env to its start phase")
+    N = env.num_envs
+    obs = force_starts(env, torch.tensor(phases), "probe")
     out: list[tuple[int, list[str]] | None] = [None] * N
     start = [env.sim.body_pos_w[:, 0, :2].clone(), env.ref.body_pos_w[:, 0, :2].clone()]
     last = [x.clone() for x in start]
@@ -65,9 +96,7 @@ def probe(env, act, phases: list[float], steps: int) -> list[tuple]:
             n_live += live.float()
         for j, now in enumerate((env.sim.body_pos_w[:, 0, :2], env.ref.body_pos_w[:, 0, :2])):
             last[j] = torch.where(live[:, None], now, last[j])
-        tc.enabled = True
-        terms = env.termination_terms()
-        tc.enabled = False
+        terms = fired_terminations(env)
         for i in range(N):
             fired = [name for name, v in terms.items() if bool(v[i])]
             if out[i] is None and fired:
@@ -91,7 +120,6 @@ def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
     angular), under either ``xdot_base`` (the action is expressed in the base heading frame that
     ``process_actions`` rotates it from)."""
     from hybridmimic_rl.envs.actions import action_slices
-    from hybridmimic_rl.math.quat import quat_apply_inverse, yaw_quat
 
     s, sl = env.scales, action_slices(env.variant)
     act = torch.zeros(env.num_envs, env.num_actions)
@@ -100,10 +128,9 @@ def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
     if xdot not in ("zero", "reference"):
         raise ValueError(f"xdot={xdot!r}: 'zero' or 'reference'")
     if "xdot_cmd" in sl and (xdot == "reference") != s.xdot_from_reference:  # the base is not the ask
-        yaw = yaw_quat(env.sim.body_quat_w[:, 0])
-        v = [quat_apply_inverse(yaw, x[:, 0]) for x in (env.ref.body_lin_vel_w, env.ref.body_ang_vel_w)]
         sign = 1.0 if xdot == "reference" else -1.0
-        act[:, sl["xdot_cmd"]] = sign * torch.cat(v, -1) / s.xdot_scale
+        world = torch.cat([env.ref.body_lin_vel_w[:, 0], env.ref.body_ang_vel_w[:, 0]], -1)
+        act[:, sl["xdot_cmd"]] = sign * xdot_action(env, world)
     return act
 
 

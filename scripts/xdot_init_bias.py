@@ -40,15 +40,10 @@ NORMALIZER_KEYS = (
 def collect(env, policy, phases: list[float], steps: int) -> tuple[torch.Tensor, torch.Tensor]:
     """``(actor input (S, D), base quat (S, 4))`` of the live steps of a deterministic ``policy`` rollout
     (terminations evaluated every step, not resetting; an env stops at its first)."""
-    from hybridmimic_rl.eval.per_clip import SpreadStarts
+    from scripts.refpd_probe import fired_terminations, force_starts
 
-    N, tc = env.num_envs, env.cfg.terminations
-    tc.enabled = False
-    env.sampler = SpreadStarts(torch.tensor(phases, dtype=torch.float32))
-    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long)
-    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions))
-    if not bool(dones.all()):
-        raise RuntimeError("collect: the forcing step did not reset every env to its start phase")
+    N = env.num_envs
+    obs = force_starts(env, torch.tensor(phases), "collect")
     alive = torch.ones(N, dtype=torch.bool)
     got_obs, got_q = [], []
     for _ in range(steps):
@@ -57,11 +52,9 @@ def collect(env, policy, phases: list[float], steps: int) -> tuple[torch.Tensor,
         with torch.no_grad():
             a = policy(obs)
         obs, _, _, extras = env.step(a)
-        tc.enabled = True
         ended = extras["time_outs"].bool()
-        for t in env.termination_terms().values():
+        for t in fired_terminations(env).values():
             ended |= t.bool()
-        tc.enabled = False
         alive &= ~ended
         if not bool(alive.any()):
             break
@@ -94,11 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     from hybridmimic_rl.envs.mimic_env import MimicEnv
     from hybridmimic_rl.eval.track import eval_env_cfg
     from hybridmimic_rl.rl.policy import load_policy
-    from scripts.xdot_reward_sweep import travel_direction
+    from scripts.xdot_reward_sweep import parse_phases, travel_direction
 
     torch.set_num_threads(1)
-    t0, t1, dt = (float(x) for x in a.phases.split(":"))
-    phases = [round(t0 + i * dt, 6) for i in range(int(round((t1 - t0) / dt)) + 1)]
+    phases = parse_phases(a.phases)
     load = lambda f: torch.load(f, map_location="cpu", weights_only=False)  # noqa: E731
     driver = load(a.driver)
     cfg = eval_env_cfg(driver, len(phases), "cpu", "mjc", [])

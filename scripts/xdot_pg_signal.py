@@ -101,10 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--out", help="write the JSON here")
     a = p.parse_args(argv)
-    from hybridmimic_rl.envs.actions import action_slices
+    from hybridmimic_rl.envs.actions import action_slices, heading_to_world
     from hybridmimic_rl.envs.mimic_env import MimicEnv
     from hybridmimic_rl.eval.track import eval_env_cfg
-    from hybridmimic_rl.math.quat import quat_apply, yaw_quat
     from hybridmimic_rl.rl.policy import DeterministicActor, build_actor
     from scripts.xdot_reward_sweep import capture_reward_terms, travel_direction
 
@@ -141,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
             mu = actor(cat(obs, "actor"))
             values[t] = critic(cat(obs, "critic"))
             noise = torch.randn_like(mu) * std
-            yaw = yaw_quat(env.sim.qpos[:, 3:7])
-            to_al = lambda x, yaw=yaw: quat_apply(yaw, x[:, xs][:, :3] * scale[:3]) @ e  # noqa: E731
+            q = env.sim.qpos[:, 3:7]
+            to_al = lambda x, q=q: heading_to_world(scale * x[:, xs], q)[:, :3] @ e  # noqa: E731
             eps[t], mu_al[t] = to_al(noise), to_al(mu)
             obs, r, d, extras = env.step(mu + noise)
             r_env[t], dones[t] = r, d.bool()

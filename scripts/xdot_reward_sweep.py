@@ -79,14 +79,10 @@ def capture_reward_terms(env) -> tuple[dict[str, torch.Tensor], object]:
     return captured, inner
 
 
-def offset_action(env, world_lin: torch.Tensor) -> torch.Tensor:
-    """The raw ``xdot_cmd`` action rows (N, 6) whose decoded world command is ``world_lin (N, 3)``
-    (angular 0): ``process_actions`` rotates the action from the heading frame of ``sim.qpos``."""
-    from hybridmimic_rl.math.quat import quat_apply_inverse, yaw_quat
-
-    yaw = yaw_quat(env.sim.qpos[:, 3:7])
-    lin = quat_apply_inverse(yaw, world_lin)
-    return torch.cat([lin, torch.zeros_like(lin)], -1) / env.scales.xdot_scale
+def parse_phases(text: str) -> list[float]:
+    """``"start:stop:step"`` (s) -> the start phases from start to stop, both included."""
+    t0, t1, dt = (float(x) for x in text.split(":"))
+    return [round(t0 + i * dt, 6) for i in range(int(round((t1 - t0) / dt)) + 1)]
 
 
 def sweep(
@@ -96,19 +92,14 @@ def sweep(
     module docstring; ``act(obs) -> raw actions (N, A)`` is the base actor. ``kick``: no
     ``xdot_cmd`` offset; instead the trunk's start velocity gets ``v * e`` (a one-off push)."""
     from hybridmimic_rl.envs.actions import action_slices
-    from hybridmimic_rl.eval.per_clip import SpreadStarts
+    from scripts.refpd_probe import fired_terminations, force_starts, xdot_action
 
-    N, V, tc = env.num_envs, len(vs), env.cfg.terminations
+    N, V = env.num_envs, len(vs)
     if N != len(phases) * V:
         raise ValueError(f"sweep: {N} envs for {len(phases)} phases x {V} offsets")
     xs = action_slices(env.variant)["xdot_cmd"]
     v = torch.tensor(vs, dtype=torch.float32).repeat(len(phases))
-    tc.enabled = False
-    env.sampler = SpreadStarts(torch.tensor(phases, dtype=torch.float32).repeat_interleave(V))
-    env.episode_length_buf = torch.full((N,), int(env.max_episode_length), dtype=torch.long)
-    obs, _, dones, _ = env.step(torch.zeros(N, env.num_actions))  # forces a reset to the phases
-    if not bool(dones.all()):
-        raise RuntimeError("sweep: the forcing step did not reset every env to its start phase")
+    obs = force_starts(env, torch.tensor(phases).repeat_interleave(V), "sweep")
     if kick:
         qvel = env.sim.qvel.clone()
         qvel[:, :3] += v[:, None] * e
@@ -122,7 +113,7 @@ def sweep(
             with torch.no_grad():
                 a = act(obs).clone()
                 if not kick:
-                    a[:, xs] += offset_action(env, v[:, None] * e)
+                    a[:, xs] += xdot_action(env, torch.cat([v[:, None] * e, torch.zeros(N, 3)], -1))
             obs, _, _, extras = env.step(a)
             live = alive.clone()  # this step counts for the envs alive before it
             c = env.controller
@@ -134,9 +125,7 @@ def sweep(
             for k in sums:
                 sums[k] += torch.where(live, captured[k], torch.zeros(N))
             n_live += live.float()
-            tc.enabled = True
-            terms = env.termination_terms()
-            tc.enabled = False
+            terms = fired_terminations(env)
             ended = extras["time_outs"].bool()
             for t in terms.values():
                 ended |= t.bool()
@@ -227,8 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     from scripts.refpd_probe import reference_pd_action
 
     torch.set_num_threads(1)
-    t0, t1, dt = (float(x) for x in a.phases.split(":"))
-    phases = [round(t0 + i * dt, 6) for i in range(int(round((t1 - t0) / dt)) + 1)]
+    phases = parse_phases(a.phases)
     vs = [float(x) for x in a.v.split(",")]
     n = len(phases) * len(vs)
     if a.checkpoint:
