@@ -89,6 +89,37 @@ def slope_and_se(eps: torch.Tensor, x: torch.Tensor, valid: torch.Tensor) -> tup
     return float(prod.sum() / n / var), float(per_env.std() / math.sqrt(N) / var)
 
 
+def observed_slopes(
+    v_dev: torch.Tensor,
+    r: torch.Tensor,
+    dones: torch.Tensor,
+    falls: torch.Tensor,
+    valid: torch.Tensor,
+    gamma: float,
+    h: int,
+) -> dict:
+    """What a critic fit to the visited states sees: the regression slopes, over the valid (T, N)
+    steps, of the discounted ``h``-step return of ``r`` (stopped at the episode's end) and of "a
+    fall (a termination that is not a time-out) within ``h`` steps" on ``v_dev`` (m/s), the
+    trunk's velocity along the travel beyond the reference's. Unlike the exploration-noise slopes
+    these are correlations of the states, not effects of the command."""
+    T = r.shape[0]
+    G, alive, fall = torch.zeros_like(r), torch.ones_like(r), torch.zeros_like(r)
+    for k in range(h):
+        idx = torch.arange(T) + k
+        ok = idx < T
+        G[ok] += gamma**k * alive[ok] * r[idx[ok]]
+        fall[ok] = torch.maximum(fall[ok], alive[ok] * falls[idx[ok]].float())
+        alive[ok] *= (~dones[idx[ok]]).float()
+    vc = v_dev - v_dev[valid].mean()
+    return {
+        "return": dict(zip(("slope", "se"), slope_and_se(vc, G, valid), strict=True)),
+        "fall": dict(zip(("slope", "se"), slope_and_se(vc, fall, valid), strict=True)),
+        "fall_rate": float(fall[valid].mean()),
+        "v_dev_std": float(v_dev[valid].std()),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", required=True)
@@ -133,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     rew, dones = torch.zeros(len(names), T, N), torch.zeros(T, N, dtype=torch.bool)
     r_env, values = torch.zeros(T, N), torch.zeros(T + 1, N)
     time_outs, critic_obs = torch.zeros(T, N, dtype=torch.bool), []
+    v_dev = torch.zeros(T, N)  # the trunk's world velocity along the travel minus the reference's
     obs = env.get_observations()
     cat = lambda o, g: torch.cat([o[k] for k in groups[g]], -1)  # noqa: E731
     with torch.no_grad():
@@ -143,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             q = env.sim.qpos[:, 3:7]
             to_al = lambda x, q=q: heading_to_world(scale * x[:, xs], q)[:, :3] @ e  # noqa: E731
             eps[t], mu_al[t] = to_al(noise), to_al(mu)
+            v_dev[t] = (env.sim.qvel[:, :3].float() - env.ref.body_lin_vel_w[:, 0].float()) @ e
             obs, r, d, extras = env.step(mu + noise)
             r_env[t], dones[t] = r, d.bool()
             time_outs[t] = extras["time_outs"].bool()
@@ -193,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
             fit = slope_and_se(eps, G, valid)
             terms.setdefault(f"horizon_{h}", {})[name] = {"slope": fit[0], "se": fit[1]}
     out["terms"] = terms
+    out["observed"] = observed_slopes(v_dev, rew.sum(0), dones, dones & ~time_outs, valid, gamma, a.horizon)
     print(f"[pg] {a.checkpoint} ({out['conditions']} conditions, seed {a.seed}): {N} envs x {T} steps, "
           f"{out['episode_ends']} episode ends; mean command along the travel "
           f"{out['mean_command_along_travel']:+.3f} m/s, exploration std along it "
@@ -210,6 +244,13 @@ def main(argv: list[str] | None = None) -> int:
     for name in (*names, "total"):
         cells = [terms[f"horizon_{h}"][name] for h in hs] + [out["gae_reward_part"][name]]
         print("  " + name.ljust(20) + "".join(f"{c['slope']:+15.4f} +- {c['se']:.4f}" for c in cells))
+    o = out["observed"]
+    print(
+        f"  observed over the visited states, per m/s of the trunk's velocity along the travel "
+        f"beyond the reference's: {a.horizon}-step return {o['return']['slope']:+.4f} +- "
+        f"{o['return']['se']:.4f}, fall within {a.horizon} steps {o['fall']['slope']:+.4f} +- "
+        f"{o['fall']['se']:.4f} (fall rate {o['fall_rate']:.3f}; velocity std {o['v_dev_std']:.3f})"
+    )
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
         Path(a.out).write_text(json.dumps(out, indent=1))

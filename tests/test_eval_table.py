@@ -81,6 +81,17 @@ def test_marks_best_and_second_best_per_task_and_metric():
     assert by[("walk", "hybrid")]["travel_eval_mean"] == ""
 
 
+def test_travel_leaves_out_the_runs_with_a_fall():
+    # run 0: both rollouts complete; run 1: the deploy rollout fell at 4.4 s (both ratios cover
+    # the frames to the fall: 0.36 and -3.66); run 2: the training-env rollout fell (0.27, 0.40)
+    travel = [{"train": 0.52, "eval": 0.46}, {"train": 0.36, "eval": -3.66}, {"train": 0.27, "eval": 0.40}]
+    c = cell("jump", "hybrid", [0.1] * 5, successes=1, travel=travel)
+    c.runs[1]["eval_fell_at_s"], c.runs[2]["train_fell_at_s"] = 4.4, 2.5
+    assert c.travel("eval") == pytest.approx(0.46) and c.travel("train") == pytest.approx(0.52)
+    c.runs[0]["eval_fell_at_s"] = 3.0
+    assert c.travel("eval") is None and c.travel("train") is None and c.travel_text() == "–"
+
+
 def test_paper_rows_follow_their_task_unmarked_and_only_for_the_variants_present():
     cells = hand_made()  # walk: all four variants (the paper has no sim-to-sim walk); jump: two
     md = T.table_markdown(cells, "caption")

@@ -38,7 +38,8 @@ VARIANT_ORDER = tuple(VARIANT_LABELS)  # Table V's row order within a task
 METRICS = tuple(k for k, _ in COLUMNS)
 TABLE_FORMAT = "hybridmimic-sim2sim-table-1"
 TABLE_FILES = ("table.md", "table.csv", "runs.csv", "table.json")
-# not a Table V column: each rollout's travel along the reference (eval/travel.py), mean over runs
+# not a Table V column: each rollout's travel along the reference (eval/travel.py), mean over the
+# runs in which neither rollout fell
 TRAVEL_TITLE = "Travel along the reference (q_train / q_eval)"
 
 
@@ -61,10 +62,14 @@ class Cell:
         return sum(bool(r.get("success")) for r in self.runs)
 
     def travel(self, which: str) -> float | None:
-        """Mean travel ratio of the ``which`` ("train" / "eval") rollouts over the runs that have
-        one (:func:`hybridmimic_rl.eval.travel.travel_ratio_np`; None: no run has one, e.g. a
-        reference that stays in place or a report written before the field existed)."""
-        vals = [r["travel"][which] for r in self.runs if (r.get("travel") or {}).get(which) is not None]
+        """Mean travel ratio of the ``which`` ("train" / "eval") rollouts over the runs in which
+        neither rollout fell (:func:`hybridmimic_rl.eval.travel.travel_ratio_np`). Both ratios of a
+        run are taken over its scored frames, up to the first fall of either rollout, over which
+        the reference may move little, so a run with a fall can have any ratio (-3.7 and +6.2 in
+        the jump table of session 14) that says nothing of how far the motion went. None: no such
+        run (all fell, a reference that stays in place, or a report written before the field)."""
+        whole = [r for r in self.runs if r.get("eval_fell_at_s") is None and r.get("train_fell_at_s") is None]
+        vals = [r["travel"][which] for r in whole if (r.get("travel") or {}).get(which) is not None]
         return sum(vals) / len(vals) if vals else None
 
     def travel_text(self) -> str:
@@ -115,7 +120,8 @@ def caption(cfg) -> str:
         f"{cfg.shifts.seed + cfg.runs - 1}), mean ± std over the scored runs; **bold**: lowest, "
         "<u>underlined</u>: second lowest of the task; Success: runs whose deploy rollout did not fall; "
         "Travel (not a Table V column): each rollout's horizontal displacement along the reference's "
-        "as a fraction of it (1: as far as the reference, 0: in place), mean over the runs."
+        "as a fraction of it (1: as far as the reference, 0: in place), mean over the runs in which "
+        "neither rollout fell."
     )
 
 
