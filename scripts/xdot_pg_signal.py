@@ -16,8 +16,10 @@ horizontal travel: ``eps`` (m/s). Its regression slope ``Cov(eps, X) / Var(eps)`
 
 Standard errors from the spread of the per-env means (envs are independent). Positive: the signal
 pushes the command forward along the travel. Also the critic's mean dV/d(input) over the visited
-states for the trunk's forward velocity and the anchor / reference x positions. Prints and
-writes JSON.
+states for the trunk's forward velocity and the anchor / reference x positions, and (``observed``,
+:func:`observed_slopes`) how the coming return and falls go with the trunk's velocity beyond the
+reference's over the visited states, the correlation such a critic learns. Prints and writes
+JSON.
 
     python scripts/xdot_pg_signal.py --checkpoint /tmp/ab_zero/T1-Jump-Hybrid/<run>/model_40.pt \
         --out docs/results/xdot_sweep/pg_cpu40_zero.json
