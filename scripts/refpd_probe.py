@@ -120,6 +120,7 @@ def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
     angular), under either ``xdot_base`` (the action is expressed in the base heading frame that
     ``process_actions`` rotates it from)."""
     from hybridmimic_rl.envs.actions import action_slices
+    from hybridmimic_rl.envs.observations import ref_vel_w
 
     s, sl = env.scales, action_slices(env.variant)
     act = torch.zeros(env.num_envs, env.num_actions)
@@ -129,8 +130,7 @@ def reference_pd_action(env, xdot: str = "zero") -> torch.Tensor:
         raise ValueError(f"xdot={xdot!r}: 'zero' or 'reference'")
     if "xdot_cmd" in sl and (xdot == "reference") != s.xdot_from_reference:  # the base is not the ask
         sign = 1.0 if xdot == "reference" else -1.0
-        world = torch.cat([env.ref.body_lin_vel_w[:, 0], env.ref.body_ang_vel_w[:, 0]], -1)
-        act[:, sl["xdot_cmd"]] = sign * xdot_action(env, world)
+        act[:, sl["xdot_cmd"]] = sign * xdot_action(env, ref_vel_w(env))
     return act
 
 

@@ -91,6 +91,21 @@ def slope_and_se(eps: torch.Tensor, x: torch.Tensor, valid: torch.Tensor) -> tup
     return float(prod.sum() / n / var), float(per_env.std() / math.sqrt(N) / var)
 
 
+def h_step_return(r: torch.Tensor, dones: torch.Tensor, gamma: float, h: int) -> torch.Tensor:
+    """Per step of ``r (T, N)`` the discounted return of the next ``h`` steps (its own included),
+    stopped after the first episode end in ``dones (T, N)`` (that step's reward counts) and at the
+    rollout's end."""
+    T = r.shape[0]
+    disc = gamma ** torch.arange(h, dtype=torch.float32)
+    G, alive = torch.zeros_like(r), torch.ones_like(r)
+    for k in range(h):
+        idx = torch.arange(T) + k
+        ok = idx < T
+        G[ok] += disc[k] * alive[ok] * r[idx[ok]]
+        alive[ok] *= (~dones[idx[ok]]).float()
+    return G
+
+
 def observed_slopes(
     v_dev: torch.Tensor,
     r: torch.Tensor,
@@ -105,14 +120,10 @@ def observed_slopes(
     fall (a termination that is not a time-out) within ``h`` steps" on ``v_dev`` (m/s), the
     trunk's velocity along the travel beyond the reference's. Unlike the exploration-noise slopes
     these are correlations of the states, not effects of the command."""
-    T = r.shape[0]
-    G, alive, fall = torch.zeros_like(r), torch.ones_like(r), torch.zeros_like(r)
-    for k in range(h):
-        idx = torch.arange(T) + k
-        ok = idx < T
-        G[ok] += gamma**k * alive[ok] * r[idx[ok]]
-        fall[ok] = torch.maximum(fall[ok], alive[ok] * falls[idx[ok]].float())
-        alive[ok] *= (~dones[idx[ok]]).float()
+    G = h_step_return(r, dones, gamma, h)
+    # a fall ends its episode, so at most one comes before the return stops: the undiscounted
+    # h-step "return" of the fall indicator is 1 if one comes within h steps, else 0
+    fall = h_step_return(falls.float(), dones, 1.0, h)
     vc = v_dev - v_dev[valid].mean()
     return {
         "return": dict(zip(("slope", "se"), slope_and_se(vc, G, valid), strict=True)),
@@ -216,16 +227,9 @@ def main(argv: list[str] | None = None) -> int:
     out["critic_gradient"] = critic_gradient(critic, torch.cat(critic_obs), env_frame_slices(cfg))
     terms = {}
     for h in sorted({1, a.horizon}):
-        disc = gamma ** torch.arange(h, dtype=torch.float32)
         for k, name in enumerate((*names, "total")):
             r = rew.sum(0) if name == "total" else rew[k]
-            G, alive = torch.zeros(T, N), torch.ones(T, N)
-            for l in range(h):  # noqa: E741
-                idx = torch.arange(T) + l
-                ok = idx < T
-                G[ok] += disc[l] * alive[ok] * r[idx[ok]]
-                alive[ok] *= (~dones[idx[ok]]).float()
-            fit = slope_and_se(eps, G, valid)
+            fit = slope_and_se(eps, h_step_return(r, dones, gamma, h), valid)
             terms.setdefault(f"horizon_{h}", {})[name] = {"slope": fit[0], "se": fit[1]}
     out["terms"] = terms
     out["observed"] = observed_slopes(v_dev, rew.sum(0), dones, dones & ~time_outs, valid, gamma, a.horizon)
